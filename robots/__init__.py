@@ -1,0 +1,1 @@
+"""URDFs shipped with pathtrack (installed as the package pathtrack.robots_data)."""

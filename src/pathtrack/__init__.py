@@ -1,0 +1,46 @@
+"""pathtrack: minimum-time planning and torque-saturation-aware path tracking.
+
+The method is Arai, Tanie, Tachi, "Path Tracking Control of a Manipulator
+Considering Torque Saturation", IEEE Trans. Ind. Electron. 41(1), 1994.
+"""
+
+from pathtrack.exceptions import (
+    ConfigError,
+    InfeasiblePathError,
+    KinematicsError,
+    LimitsError,
+    ModelError,
+    PathDefinitionError,
+    PathDomainError,
+    PathtrackError,
+    PathtrackWarning,
+    ShapeError,
+    SimulationDiverged,
+    SolverError,
+)
+from pathtrack.paths import PathCoordinates, PolarCircle
+from pathtrack.robot import OperationalSpace, RobotModel, load_robot, robot_names
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ConfigError",
+    "InfeasiblePathError",
+    "KinematicsError",
+    "LimitsError",
+    "ModelError",
+    "OperationalSpace",
+    "PathCoordinates",
+    "PathDefinitionError",
+    "PathDomainError",
+    "PathtrackError",
+    "PathtrackWarning",
+    "PolarCircle",
+    "RobotModel",
+    "ShapeError",
+    "SimulationDiverged",
+    "SolverError",
+    "__version__",
+    "load_robot",
+    "robot_names",
+]

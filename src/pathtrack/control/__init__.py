@@ -1,0 +1,1 @@
+"""pathtrack.control."""

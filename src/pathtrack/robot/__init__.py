@@ -1,0 +1,29 @@
+"""Robot models: URDF arms through Pinocchio, tool frames, torque limits."""
+
+from pathtrack.robot.loading import (
+    REGISTRY,
+    RobotEntry,
+    example_robot_data_dir,
+    load_robot,
+    parse_urdf,
+    robot_names,
+    shipped_robots_dir,
+)
+from pathtrack.robot.model import RobotModel, ToolKinematics
+from pathtrack.robot.spaces import OperationalSpace, difference, integrate, wrap_angle
+
+__all__ = [
+    "REGISTRY",
+    "OperationalSpace",
+    "RobotEntry",
+    "RobotModel",
+    "ToolKinematics",
+    "difference",
+    "example_robot_data_dir",
+    "integrate",
+    "wrap_angle",
+    "load_robot",
+    "parse_urdf",
+    "robot_names",
+    "shipped_robots_dir",
+]

@@ -1,0 +1,403 @@
+"""RobotModel: a URDF arm through Pinocchio, with its tool frame and torque limits.
+
+The equation of motion is the paper's eq (6),
+
+.. math::
+    M(\\theta) \\ddot\\theta + b(\\theta, \\dot\\theta) = \\tau, \\qquad
+    b = h(\\theta, \\dot\\theta) + \\Gamma \\dot\\theta + g(\\theta),
+
+with ``M`` from ``pin.crba``, ``h + g`` from ``pin.nonLinearEffects`` and the
+viscous friction matrix ``Gamma`` of the model (zero unless given). The tool's
+operational point ``y``, its Jacobian ``J2 = dy/dtheta`` and the drift
+``J2dot @ v`` come from Pinocchio's frame kinematics in ``LOCAL_WORLD_ALIGNED``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from pathtrack.arrays import FloatArray, as_vector, frozen
+from pathtrack.exceptions import LimitsError, ModelError, ShapeError
+from pathtrack.robot.spaces import OperationalSpace
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclasses.dataclass(frozen=True)
+class ToolKinematics:
+    """The tool's operational point, Jacobian and drift at one state.
+
+    Attributes:
+        y: Operational point, shape ``(space.point_size,)``; [m] and [rad].
+        jacobian: ``J2 = dy/dtheta``, shape ``(m, nv)``.
+        drift: ``J2dot @ v``, shape ``(m,)``; [m/s^2] and [rad/s^2].
+        rotation: Tool orientation in the world, shape ``(3, 3)``.
+    """
+
+    y: FloatArray
+    jacobian: FloatArray
+    drift: FloatArray
+    rotation: FloatArray
+
+
+class RobotModel:
+    """A robot arm: Pinocchio model and data, tool frame, torque limits, friction.
+
+    Build one with :func:`pathtrack.load_robot`. The object is not thread-safe
+    (it owns one ``pin.Data``); call :meth:`copy` for another thread.
+
+    Attributes:
+        name: Robot name (registry name or the URDF's robot name).
+        model: The Pinocchio model (with locked joints removed).
+        urdf_path: The URDF it was built from.
+        package_dirs: Folders that ``package://`` mesh URIs resolve against.
+        locked_joints: Names of the joints fixed at build time, with their values.
+        tool_frame: Name of the tool frame.
+        tool_frame_id: Its Pinocchio frame index.
+        tau_min: Lower torque limits, shape ``(nv,)``, in [N m].
+        tau_max: Upper torque limits, shape ``(nv,)``, in [N m].
+        friction: Viscous friction matrix ``Gamma`` of eq (6), shape ``(nv, nv)``,
+            in [N m s/rad].
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        name: str,
+        urdf_path: Path,
+        package_dirs: Sequence[Path] = (),
+        locked_joints: Mapping[str, float] | None = None,
+        tool_frame: str | None = None,
+        torque_limits: npt.ArrayLike | Mapping[str, float | tuple[float, float]] | None = None,
+        friction: npt.ArrayLike | None = None,
+    ) -> None:
+        self.name = name
+        self.model = model
+        self.data = model.createData()
+        self.urdf_path = Path(urdf_path)
+        self.package_dirs = tuple(Path(p) for p in package_dirs)
+        self.locked_joints = dict(locked_joints or {})
+        self.tool_frame = tool_frame if tool_frame is not None else _last_frame(model)
+        self.tool_frame_id = _frame_id(model, self.tool_frame)
+        self.tau_min, self.tau_max = _torque_limits(model, torque_limits)
+        self.friction = _friction_matrix(friction, model.nv)
+        self._has_friction = bool(np.any(self.friction))
+        self._zero_v = np.zeros(model.nv)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def nq(self) -> int:
+        """Size of a configuration vector."""
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Number of joint velocities (degrees of freedom)."""
+        return self.model.nv
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the moving joints, in velocity order (one per dof for 1-dof joints)."""
+        return [self.model.names[j] for j in range(1, self.model.njoints)]
+
+    def __repr__(self) -> str:
+        return (
+            f"RobotModel({self.name!r}, nq={self.nq}, nv={self.nv}, tool={self.tool_frame!r}, "
+            f"tau_max={np.array2string(self.tau_max, precision=3)})"
+        )
+
+    def summary(self) -> str:
+        """Return a multi-line human-readable description."""
+        lines = [
+            f"robot      {self.name}  ({self.urdf_path})",
+            f"dof        nq = {self.nq}, nv = {self.nv}",
+            f"tool frame {self.tool_frame}",
+        ]
+        for k, joint in enumerate(self.joint_names):
+            lines.append(
+                f"  {joint:<24s} tau in [{self.tau_min[k]:9.3f}, {self.tau_max[k]:9.3f}] N m"
+            )
+        if self.locked_joints:
+            locked = ", ".join(f"{k}={v:g}" for k, v in self.locked_joints.items())
+            lines.append(f"locked     {locked}")
+        q = self.neutral()
+        y = self.operational_point(q, OperationalSpace.POSITION)
+        lines.append(f"tool at neutral q: {np.array2string(y, precision=4)} m")
+        return "\n".join(lines)
+
+    def copy(self) -> RobotModel:
+        """Return an independent model with its own ``pin.Data``."""
+        other = object.__new__(RobotModel)
+        other.__dict__.update(self.__dict__)
+        other.data = self.model.createData()
+        return other
+
+    def with_limits(
+        self,
+        torque_limits: npt.ArrayLike | Mapping[str, float | tuple[float, float]] | None = None,
+        *,
+        scale: float = 1.0,
+    ) -> RobotModel:
+        """Return a copy with other torque limits (or these limits times ``scale``).
+
+        Args:
+            torque_limits: As for :func:`pathtrack.load_robot`; None keeps the current ones.
+            scale: Factor applied to both bounds, ``> 0``.
+        """
+        if not scale > 0:
+            raise LimitsError(f"torque limit scale must be positive, got {scale}")
+        other = self.copy()
+        if torque_limits is not None:
+            other.tau_min, other.tau_max = _torque_limits(self.model, torque_limits)
+        other.tau_min = frozen(other.tau_min * scale)
+        other.tau_max = frozen(other.tau_max * scale)
+        return other
+
+    def with_friction(self, friction: npt.ArrayLike | None) -> RobotModel:
+        """Return a copy whose model has the viscous friction ``Gamma`` (matrix or diagonal)."""
+        other = self.copy()
+        other.friction = _friction_matrix(friction, self.nv)
+        other._has_friction = bool(np.any(other.friction))
+        return other
+
+    # ------------------------------------------------------------ configurations
+    def neutral(self) -> FloatArray:
+        """Return Pinocchio's neutral configuration, shape ``(nq,)``."""
+        return np.asarray(pin.neutral(self.model), dtype=float)
+
+    def random_configuration(self, rng: np.random.Generator) -> FloatArray:
+        """Draw a configuration uniformly within the joint limits (bounded to +-pi).
+
+        Args:
+            rng: The random generator to draw from.
+
+        Returns:
+            A configuration, shape ``(nq,)``.
+        """
+        lower = np.maximum(self.model.lowerPositionLimit, -np.pi)
+        upper = np.minimum(self.model.upperPositionLimit, np.pi)
+        tangent = rng.uniform(-np.pi, np.pi, self.nv)
+        q = pin.integrate(self.model, self.neutral(), tangent)
+        # Joints with a bounded 1-dof coordinate get a draw within their limits.
+        for j in range(1, self.model.njoints):
+            joint = self.model.joints[j]
+            if joint.nq == 1:
+                k = joint.idx_q
+                q[k] = rng.uniform(lower[k], upper[k])
+        return q
+
+    def check_configuration(self, q: npt.ArrayLike) -> FloatArray:
+        """Return ``q`` as a float vector, raising :class:`ShapeError` on a bad shape or NaN."""
+        return as_vector(q, self.nq, "configuration q")
+
+    def check_velocity(self, v: npt.ArrayLike, name: str = "joint velocity v") -> FloatArray:
+        """Return ``v`` as a float vector, raising :class:`ShapeError` on a bad shape or NaN."""
+        return as_vector(v, self.nv, name)
+
+    # ------------------------------------------------------------------ dynamics
+    def mass_matrix(self, q: FloatArray) -> FloatArray:
+        """Return the joint-space inertia matrix ``M(q)``, shape ``(nv, nv)``, in [kg m^2]."""
+        return pin.crba(self.model, self.data, q)
+
+    def bias(self, q: FloatArray, v: FloatArray) -> FloatArray:
+        """Return ``b = h(q, v) + Gamma v + g(q)`` of eq (6), shape ``(nv,)``, in [N m]."""
+        b = pin.nonLinearEffects(self.model, self.data, q, v)
+        if self._has_friction:
+            b = b + self.friction @ v
+        return b
+
+    def gravity(self, q: FloatArray) -> FloatArray:
+        """Return the gravity torque ``g(q)``, shape ``(nv,)``, in [N m]."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q)
+
+    def inverse_dynamics(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
+        """Return ``tau = M a + b`` (rnea plus the model's friction), shape ``(nv,)``."""
+        tau = pin.rnea(self.model, self.data, q, v, a)
+        if self._has_friction:
+            tau = tau + self.friction @ v
+        return tau
+
+    def forward_dynamics(self, q: FloatArray, v: FloatArray, tau: FloatArray) -> FloatArray:
+        """Return the joint acceleration ``M^-1 (tau - b)`` (Pinocchio's aba), shape ``(nv,)``."""
+        if self._has_friction:
+            tau = tau - self.friction @ v
+        return pin.aba(self.model, self.data, q, v, tau)
+
+    # ---------------------------------------------------------------- kinematics
+    def tool_kinematics(
+        self, q: FloatArray, v: FloatArray, space: OperationalSpace
+    ) -> ToolKinematics:
+        """Return the tool's point ``y``, Jacobian ``J2`` and drift ``J2dot v`` in ``space``.
+
+        Args:
+            q: Configuration, shape ``(nq,)``.
+            v: Joint velocity, shape ``(nv,)``, in [rad/s].
+            space: The operational space.
+
+        Returns:
+            The tool kinematics; the drift is Pinocchio's frame classical
+            acceleration at zero joint acceleration.
+        """
+        model, data, fid = self.model, self.data, self.tool_frame_id
+        pin.forwardKinematics(model, data, q, v, self._zero_v)
+        pin.computeJointJacobians(model, data)
+        placement = pin.updateFramePlacement(model, data, fid)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
+        R = placement.rotation
+        y = _operational_point(placement, space)
+        rows = _ROWS[space]
+        return ToolKinematics(y=y, jacobian=J6[rows], drift=acc[rows], rotation=R)
+
+    def operational_point(self, q: FloatArray, space: OperationalSpace) -> FloatArray:
+        """Return the tool's operational point ``y(q)``, shape ``(space.point_size,)``."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return _operational_point(self.data.oMf[self.tool_frame_id], space)
+
+    def tool_placement(self, q: FloatArray) -> pin.SE3:
+        """Return the tool frame's placement in the world."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return pin.SE3(self.data.oMf[self.tool_frame_id])
+
+    def tool_jacobian(self, q: FloatArray, space: OperationalSpace) -> FloatArray:
+        """Return ``J2 = dy/dq`` in ``space``, shape ``(m, nv)``."""
+        J6 = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, _LWA)
+        return J6[_ROWS[space]]
+
+    def tool_drift(self, q: FloatArray, v: FloatArray, space: OperationalSpace) -> FloatArray:
+        """Return ``J2dot @ v`` in ``space``, shape ``(m,)``."""
+        pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
+        acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.tool_frame_id, _LWA)
+        return acc.vector[_ROWS[space]]
+
+    def difference(self, q0: FloatArray, q1: FloatArray) -> FloatArray:
+        """Return the tangent vector from ``q0`` to ``q1`` (``pin.difference``), shape ``(nv,)``."""
+        return pin.difference(self.model, q0, q1)
+
+    def integrate(self, q: FloatArray, dv: FloatArray) -> FloatArray:
+        """Return ``q`` moved by the tangent vector ``dv`` (``pin.integrate``), shape ``(nq,)``."""
+        return pin.integrate(self.model, q, dv)
+
+
+_ROWS = {
+    OperationalSpace.PLANAR: np.array([0, 1]),
+    OperationalSpace.PLANAR_HEADING: np.array([0, 1, 5]),
+    OperationalSpace.POSITION: np.array([0, 1, 2]),
+    OperationalSpace.POSE: np.arange(6),
+}
+
+
+def _operational_point(placement: pin.SE3, space: OperationalSpace) -> FloatArray:
+    t = placement.translation
+    if space is OperationalSpace.PLANAR:
+        return np.array([t[0], t[1]])
+    if space is OperationalSpace.PLANAR_HEADING:
+        R = placement.rotation
+        return np.array([t[0], t[1], math.atan2(R[1, 0], R[0, 0])])
+    if space is OperationalSpace.POSITION:
+        return np.array(t)
+    return np.asarray(pin.SE3ToXYZQUAT(placement), dtype=float)
+
+
+def _last_frame(model: pin.Model) -> str:
+    return model.frames[len(model.frames) - 1].name
+
+
+def _frame_id(model: pin.Model, name: str) -> int:
+    names = [frame.name for frame in model.frames]
+    matches = [k for k, frame_name in enumerate(names) if frame_name == name]
+    if not matches:
+        raise ModelError(f"frame {name!r} not found; frames: {names}")
+    # A link and the fixed joint leading to it may share a name: prefer the link.
+    priority = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
+    return min(matches, key=lambda k: priority.get(model.frames[k].type, 3))
+
+
+def _torque_limits(
+    model: pin.Model,
+    torque_limits: npt.ArrayLike | Mapping[str, float | tuple[float, float]] | None,
+) -> tuple[FloatArray, FloatArray]:
+    """Combine the URDF efforts with user overrides into checked (tau_min, tau_max)."""
+    nv = model.nv
+    tau_max = np.array(model.effortLimit, dtype=float).copy()
+    tau_min = -tau_max
+    names = [model.names[j] for j in range(1, model.njoints)]
+    if isinstance(torque_limits, Mapping):
+        for joint, limit in torque_limits.items():
+            if joint not in names:
+                raise ModelError(f"joint {joint!r} not found; joints: {names}")
+            j = model.getJointId(joint)
+            if model.joints[j].nv != 1:
+                raise LimitsError(f"joint {joint!r} has {model.joints[j].nv} dofs; give an array")
+            k = model.joints[j].idx_v
+            lo, hi = _limit_pair(limit, joint)
+            tau_min[k], tau_max[k] = lo, hi
+    elif torque_limits is not None:
+        array = np.array(torque_limits, dtype=float)
+        if array.shape == (nv,):
+            tau_min, tau_max = -np.abs(array), array.copy()
+            if np.any(array <= 0):
+                bad = [names[k] if k < len(names) else k for k in np.flatnonzero(array <= 0)]
+                raise LimitsError(
+                    f"torque limits must be positive, got {array.tolist()} (joints {bad}); "
+                    "give |tau| limits in N m"
+                )
+        elif array.shape == (nv, 2):
+            tau_min, tau_max = array[:, 0].copy(), array[:, 1].copy()
+        else:
+            raise LimitsError(
+                f"torque limits must have shape ({nv},) or ({nv}, 2), got {array.shape}"
+            )
+    dof_names = _dof_names(model)
+    for k in range(nv):
+        if not (np.isfinite(tau_max[k]) and np.isfinite(tau_min[k])) or tau_max[k] <= 0:
+            raise LimitsError(
+                f"joint {dof_names[k]!r} has no usable torque limit (effort = {tau_max[k]:g}); "
+                "set a positive <limit effort=...> in the URDF or pass torque_limits="
+                f"{{{dof_names[k]!r}: value}}"
+            )
+        if not tau_min[k] < 0 < tau_max[k]:
+            raise LimitsError(
+                f"joint {dof_names[k]!r}: torque limits [{tau_min[k]:g}, {tau_max[k]:g}] N m "
+                "must contain zero with tau_min < 0 < tau_max"
+            )
+    return frozen(tau_min), frozen(tau_max)
+
+
+def _limit_pair(limit: float | tuple[float, float], joint: str) -> tuple[float, float]:
+    if np.ndim(limit) == 0:
+        value = float(limit)  # type: ignore[arg-type]
+        if not value > 0:
+            raise LimitsError(f"torque limit of joint {joint!r} must be positive, got {value:g}")
+        return -value, value
+    lo, hi = (float(v) for v in limit)  # type: ignore[union-attr]
+    return lo, hi
+
+
+def _dof_names(model: pin.Model) -> list[str]:
+    names: list[str] = []
+    for j in range(1, model.njoints):
+        nv = model.joints[j].nv
+        names += [model.names[j]] if nv == 1 else [f"{model.names[j]}[{i}]" for i in range(nv)]
+    return names
+
+
+def _friction_matrix(friction: npt.ArrayLike | None, nv: int) -> FloatArray:
+    if friction is None:
+        return frozen(np.zeros((nv, nv)))
+    array = np.array(friction, dtype=float)
+    if array.shape == (nv,):
+        array = np.diag(array)
+    if array.shape != (nv, nv):
+        raise ShapeError(f"friction must have shape ({nv},) or ({nv}, {nv}), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ShapeError("friction must be finite")
+    return frozen(array)
