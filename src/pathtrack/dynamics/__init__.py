@@ -1,1 +1,18 @@
-"""pathtrack.dynamics."""
+"""The equation of motion in path coordinates and the arm along the path."""
+
+from pathtrack.dynamics.joint_path import (
+    IKSettings,
+    JointPath,
+    compute_joint_path,
+    solve_ik,
+)
+from pathtrack.dynamics.path_dynamics import PathDynamics, PathState
+
+__all__ = [
+    "IKSettings",
+    "JointPath",
+    "PathDynamics",
+    "PathState",
+    "compute_joint_path",
+    "solve_ik",
+]

@@ -14,10 +14,10 @@ operational point ``y``, its Jacobian ``J2 = dy/dtheta`` and the drift
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -30,9 +30,8 @@ from pathtrack.robot.spaces import OperationalSpace
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-@dataclasses.dataclass(frozen=True)
-class ToolKinematics:
-    """The tool's operational point, Jacobian and drift at one state.
+class ToolKinematics(NamedTuple):
+    """The tool's operational point, Jacobian and drift at one state (immutable).
 
     Attributes:
         y: Operational point, shape ``(space.point_size,)``; [m] and [rad].
@@ -287,11 +286,12 @@ class RobotModel:
         return pin.integrate(self.model, q, dv)
 
 
+# Rows of Pinocchio's 6-D (linear, angular) frame quantities that each space keeps.
 _ROWS = {
-    OperationalSpace.PLANAR: np.array([0, 1]),
+    OperationalSpace.PLANAR: slice(0, 2),
     OperationalSpace.PLANAR_HEADING: np.array([0, 1, 5]),
-    OperationalSpace.POSITION: np.array([0, 1, 2]),
-    OperationalSpace.POSE: np.arange(6),
+    OperationalSpace.POSITION: slice(0, 3),
+    OperationalSpace.POSE: slice(0, 6),
 }
 
 

@@ -1,0 +1,169 @@
+"""The arm along the path: numerical inverse kinematics and the joint path q(s).
+
+For every grid node ``s_i`` the configuration ``q_i`` puts the tool on the
+desired path, ``y(q_i) = y_d(s_i)`` (Newton's method through Pinocchio, seeded
+by a first-order predictor from the previous node, so the branch of the seed,
+e.g. planar2's elbow sign, is kept). The derivatives ``q' = hs`` and
+``q'' = -H Jdot q'`` come exactly from the path-coordinate kinematics (eq 9).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from pathtrack.arrays import FloatArray, frozen
+from pathtrack.dynamics.path_dynamics import PathDynamics
+from pathtrack.exceptions import KinematicsError, PathDomainError
+from pathtrack.robot.spaces import difference
+
+
+@dataclasses.dataclass(frozen=True)
+class IKSettings:
+    """Settings of the Newton inverse kinematics.
+
+    Attributes:
+        tolerance: Residual to reach, in [m] (and [rad] for orientations).
+        max_iterations: Newton iterations per point before giving up.
+        max_step: Largest joint step per iteration, in [rad] (norm of the tangent step).
+        damping: Levenberg-Marquardt damping used for the first point's solve.
+    """
+
+    tolerance: float = 1e-12
+    max_iterations: int = 60
+    max_step: float = 0.5
+    damping: float = 1e-3
+
+
+def solve_ik(
+    dynamics: PathDynamics,
+    s: float,
+    q_seed: FloatArray,
+    settings: IKSettings = IKSettings(),
+    *,
+    damped: bool = False,
+) -> FloatArray:
+    """Return a configuration that puts the tool on the desired path at ``s``.
+
+    Args:
+        dynamics: Robot and path coordinates.
+        s: Path parameter, in the path's unit.
+        q_seed: Initial guess, shape ``(nq,)``; the solution stays on its branch.
+        settings: Newton settings.
+        damped: Use damped least squares (robust far from the solution).
+
+    Returns:
+        The configuration, shape ``(nq,)``.
+
+    Raises:
+        KinematicsError: If Newton does not reach the tolerance: the path point
+            is out of the arm's reach or the arm is singular there.
+    """
+    robot, coords, space = dynamics.robot, dynamics.coords, dynamics.space
+    target = coords.path_point(s)
+    q = np.array(q_seed, dtype=float)
+    residual = math.inf
+    lam2 = settings.damping**2
+    for _ in range(settings.max_iterations):
+        error = difference(space, robot.operational_point(q, space), target)
+        residual = float(np.max(np.abs(error)))
+        if residual <= settings.tolerance:
+            return q
+        J2 = robot.tool_jacobian(q, space)
+        if damped:
+            step = J2.T @ np.linalg.solve(J2 @ J2.T + lam2 * np.eye(J2.shape[0]), error)
+        else:
+            try:
+                step = np.linalg.solve(J2, error)
+            except np.linalg.LinAlgError:
+                step = np.linalg.lstsq(J2, error, rcond=None)[0]
+        norm = float(np.linalg.norm(step))
+        if norm > settings.max_step:
+            step *= settings.max_step / norm
+        q = robot.integrate(q, step)
+    raise KinematicsError(
+        f"inverse kinematics did not reach the path at s = {s:.6g} {coords.s_unit}: residual "
+        f"{residual:.3g} after {settings.max_iterations} iterations; the path point "
+        f"{np.array2string(target, precision=4)} is probably out of the arm's reach or at a "
+        "singular configuration",
+        s=s,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class JointPath:
+    """The joint path of the arm along the desired path, at grid nodes.
+
+    Attributes:
+        s: Grid nodes, shape ``(N+1,)``, in the path's unit.
+        q: Configurations, shape ``(N+1, nq)``.
+        dq: ``dq/ds``, shape ``(N+1, nv)``.
+        ddq: ``d2q/ds2``, shape ``(N+1, nv)``.
+    """
+
+    s: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    ddq: FloatArray
+
+    @property
+    def num_nodes(self) -> int:
+        """N + 1."""
+        return int(self.s.size)
+
+
+def compute_joint_path(
+    dynamics: PathDynamics,
+    s_grid: npt.ArrayLike,
+    q_start: npt.ArrayLike,
+    settings: IKSettings = IKSettings(),
+) -> JointPath:
+    """Follow the path with inverse kinematics from a seed configuration.
+
+    Args:
+        dynamics: Robot and path coordinates.
+        s_grid: Increasing grid nodes, shape ``(N+1,)``.
+        q_start: Seed for the first node, shape ``(nq,)``; its branch is kept.
+        settings: Newton settings.
+
+    Returns:
+        The joint path with its exact derivatives at every node.
+
+    Raises:
+        KinematicsError: Where the path leaves the workspace or passes a singularity.
+    """
+    robot = dynamics.robot
+    s_grid = np.asarray(s_grid, dtype=float)
+    q_start = robot.check_configuration(q_start)
+    n = s_grid.size
+    Q = np.empty((n, robot.nq))
+    dQ = np.empty((n, robot.nv))
+    ddQ = np.empty((n, robot.nv))
+    try:
+        q = solve_ik(dynamics, float(s_grid[0]), q_start, settings, damped=True)
+        q = solve_ik(dynamics, float(s_grid[0]), q, settings)
+        for i, s in enumerate(s_grid):
+            s = float(s)
+            if i > 0:
+                ds = s - float(s_grid[i - 1])
+                predicted = robot.integrate(q, dQ[i - 1] * ds + 0.5 * ddQ[i - 1] * ds * ds)
+                q = solve_ik(dynamics, s, predicted, settings)
+                jump = float(np.linalg.norm(robot.difference(predicted, q)))
+                step = float(np.linalg.norm(dQ[i - 1])) * abs(ds)
+                if jump > 0.5 * step + 1e-6:
+                    raise KinematicsError(
+                        f"the inverse kinematics jumped between s = {s_grid[i - 1]:.6g} and "
+                        f"s = {s:.6g} (|dq| {jump:.3g} rad against a predicted "
+                        f"{step:.3g} rad): the arm passes near a singularity or the grid "
+                        "is too coarse",
+                        s=s,
+                    )
+            dq, ddq = dynamics.joint_derivatives(q, s)
+            Q[i], dQ[i], ddQ[i] = q, dq, ddq
+    except PathDomainError as exc:
+        raise KinematicsError(f"the path leaves the domain of its coordinates: {exc}",
+                              s=exc.s) from exc
+    return JointPath(s=frozen(s_grid), q=frozen(Q), dq=frozen(dQ), ddq=frozen(ddQ))

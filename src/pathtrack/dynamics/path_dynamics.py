@@ -1,0 +1,216 @@
+"""The equation of motion in path coordinates (Section II-B, eqs 7-19).
+
+With ``J1 = dy/dp`` from the path coordinates and ``J2 = dy/dtheta`` from the
+robot, the path Jacobian is ``J = dp/dtheta = J1^-1 J2`` (eq 7) and
+
+.. math::
+    \\dot p = J \\dot\\theta, \\qquad
+    \\ddot p = J \\ddot\\theta + \\dot J \\dot\\theta, \\qquad
+    \\dot J \\dot\\theta = J_1^{-1} (\\dot J_2 \\dot\\theta - \\dot J_1 \\dot p).
+
+Substituting ``theta_dd = H (p_dd - Jdot theta_d)``, ``H = J^-1 = [Hx, hs]``, in
+eq (6) gives eq (16):
+
+.. math::
+    \\tilde M_x \\ddot x + \\tilde m_s \\ddot s = \\tau - \\tilde b, \\qquad
+    \\tilde M = M H, \\quad \\tilde b = b - M H \\dot J \\dot\\theta,
+
+and the torque box ``T~ = [tau_min - b~, tau_max - b~]`` (eqs 18-19). Nothing
+here is written for one robot or one path: everything comes from the
+:class:`~pathtrack.robot.RobotModel` and the
+:class:`~pathtrack.paths.PathCoordinates` object.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from pathtrack._linalg import inv
+from pathtrack.arrays import FloatArray
+from pathtrack.exceptions import KinematicsError, ModelError
+from pathtrack.paths.base import PathCoordinates
+from pathtrack.robot.model import RobotModel
+
+
+class PathState(NamedTuple):
+    """The arm's state and dynamics in path coordinates (eqs 7-19), immutable.
+
+    Attributes:
+        p: Path coordinates ``[x, s]``, shape ``(m,)``.
+        pd: Their velocity ``J v``, shape ``(m,)``.
+        J: Path Jacobian ``dp/dtheta``, shape ``(m, nv)``.
+        H: Its inverse, shape ``(nv, m)``; ``H[:, :-1] = Hx``, ``H[:, -1] = hs``.
+        Jdot_v: ``Jdot theta_d``, shape ``(m,)``.
+        M: Joint-space inertia, shape ``(nv, nv)``.
+        b: ``b(theta, theta_d)`` of eq (6), shape ``(nv,)``, in [N m].
+        M_tilde: ``M H``, shape ``(nv, m)``: columns ``M~x`` then ``m~s``.
+        b_tilde: ``b - M H Jdot theta_d``, shape ``(nv,)``, in [N m].
+        tau_lower: ``tau_min - b~`` of eq (19), shape ``(nv,)``.
+        tau_upper: ``tau_max - b~`` of eq (19), shape ``(nv,)``.
+    """
+
+    p: FloatArray
+    pd: FloatArray
+    J: FloatArray
+    H: FloatArray
+    Jdot_v: FloatArray
+    M: FloatArray
+    b: FloatArray
+    M_tilde: FloatArray
+    b_tilde: FloatArray
+    tau_lower: FloatArray
+    tau_upper: FloatArray
+
+    @property
+    def s(self) -> float:
+        """Path parameter."""
+        return float(self.p[-1])
+
+    @property
+    def sd(self) -> float:
+        """Path velocity ``ds/dt``."""
+        return float(self.pd[-1])
+
+    @property
+    def x(self) -> FloatArray:
+        """Normal components, shape ``(m - 1,)``."""
+        return self.p[:-1]
+
+    @property
+    def xd(self) -> FloatArray:
+        """Their velocity, shape ``(m - 1,)``."""
+        return self.pd[:-1]
+
+    @property
+    def M_x(self) -> FloatArray:
+        """``M~x = M Hx``, shape ``(nv, m - 1)``."""
+        return self.M_tilde[:, :-1]
+
+    @property
+    def m_s(self) -> FloatArray:
+        """``m~s = M hs``, shape ``(nv,)``."""
+        return self.M_tilde[:, -1]
+
+    def torque(self, xdd: FloatArray, sdd: float) -> FloatArray:
+        """Return the joint torque of eq (16) for path accelerations ``(xdd, sdd)``."""
+        return self.M_x @ xdd + self.m_s * sdd + self.b_tilde
+
+
+class PathDynamics:
+    """Evaluate the paper's path-coordinate dynamics for one robot and one path.
+
+    Args:
+        robot: The robot model (its ``friction`` enters ``b``).
+        coords: The path coordinate system; its operational space sets which
+            tool coordinates are used.
+        cond_max: Largest accepted 1-norm condition number of ``J``; beyond it
+            the arm is taken as singular (stretched out, or at the centre of
+            a polar system) and :class:`KinematicsError` is raised.
+
+    Raises:
+        ModelError: If the arm is not square (nv != m): lock joints or pick an
+            operational space of the arm's size.
+    """
+
+    def __init__(
+        self, robot: RobotModel, coords: PathCoordinates, *, cond_max: float = 1e8
+    ) -> None:
+        if robot.nv != coords.dim:
+            raise ModelError(
+                f"robot {robot.name!r} has nv = {robot.nv} joints but the path coordinates "
+                f"{type(coords).__name__} live in a {coords.dim}-dimensional operational space "
+                f"({coords.space.value}); the method needs a square arm: lock "
+                f"{robot.nv - coords.dim} joints (load_robot(..., locked_joints=...)) or use "
+                "an operational space of the arm's size"
+                if robot.nv > coords.dim
+                else f"robot {robot.name!r} has nv = {robot.nv} joints, fewer than the "
+                f"{coords.dim} path coordinates of {type(coords).__name__}; use a smaller "
+                "operational space"
+            )
+        self.robot = robot
+        self.coords = coords
+        self.space = coords.space
+        self.cond_max = float(cond_max)
+
+    def state(self, q: FloatArray, v: FloatArray, s_hint: float | None) -> PathState:
+        """Return the path-coordinate dynamics at the joint state ``(q, v)``.
+
+        Args:
+            q: Configuration, shape ``(nq,)``.
+            v: Joint velocity, shape ``(nv,)``, in [rad/s].
+            s_hint: The previous ``s`` (keeps s on its branch), or None.
+
+        Raises:
+            KinematicsError: If ``J`` is singular or worse conditioned than ``cond_max``.
+            PathDomainError: If the tool is where the path coordinates are undefined.
+        """
+        robot, coords = self.robot, self.coords
+        kin = robot.tool_kinematics(q, v, self.space)
+        p = coords.to_path(kin.y, s_hint)
+        J1_inv = inv(coords.jacobian(p))
+        J = J1_inv @ kin.jacobian  # (m, nv)
+        H = self._inverse(J, p)
+        pd = J @ v
+        Jdot_v = J1_inv @ (kin.drift - coords.drift(p, pd))
+        M = robot.mass_matrix(q)
+        b = robot.bias(q, v)
+        M_tilde = M @ H
+        b_tilde = b - M_tilde @ Jdot_v
+        return PathState(
+            p=p,
+            pd=pd,
+            J=J,
+            H=H,
+            Jdot_v=Jdot_v,
+            M=M,
+            b=b,
+            M_tilde=M_tilde,
+            b_tilde=b_tilde,
+            tau_lower=robot.tau_min - b_tilde,
+            tau_upper=robot.tau_max - b_tilde,
+        )
+
+    def path_jacobian(self, q: FloatArray, s_hint: float | None) -> tuple[FloatArray, FloatArray]:
+        """Return ``(p, J)`` at ``q``: path coordinates (m,) and ``dp/dtheta`` (m, nv)."""
+        y = self.robot.operational_point(q, self.space)
+        p = self.coords.to_path(y, s_hint)
+        J2 = self.robot.tool_jacobian(q, self.space)
+        return p, np.linalg.solve(self.coords.jacobian(p), J2)
+
+    def joint_derivatives(self, q: FloatArray, s: float) -> tuple[FloatArray, FloatArray]:
+        """Return ``(q', q'')``, the first two derivatives of the joint path in ``s``.
+
+        On the path (``x = x_desired`` held, ``sd = 1``, ``sdd = 0``) eq (9) gives
+        ``q' = hs`` and ``q'' = -H (Jdot q')``.
+
+        Args:
+            q: A configuration on the path, shape ``(nq,)``.
+            s: Its path parameter (hint for the branch).
+
+        Returns:
+            ``dq/ds`` and ``d2q/ds2``, each shape ``(nv,)``.
+        """
+        p, J = self.path_jacobian(q, s)
+        H = self._inverse(J, p)
+        dq = H[:, -1].copy()
+        kin = self.robot.tool_kinematics(q, dq, self.space)
+        pd = J @ dq
+        J1_inv = inv(self.coords.jacobian(p))
+        Jdot_v = J1_inv @ (kin.drift - self.coords.drift(p, pd))
+        return dq, -(H @ Jdot_v)
+
+    def _inverse(self, J: FloatArray, p: FloatArray) -> FloatArray:
+        H = inv(J)
+        # max-entry bound on the condition number: cheap, and enough to spot a singularity
+        cond = np.abs(J).max() * np.abs(H).max() * J.shape[0]
+        if not cond <= self.cond_max:
+            raise KinematicsError(
+                f"the path Jacobian J = J1^-1 J2 is singular at s = {p[-1]:.6g} "
+                f"(condition number {cond:.3g} > {self.cond_max:.3g}): the arm is at a "
+                "kinematic singularity (stretched out or folded) or the path coordinates "
+                "are singular there; move the path away from it",
+                s=float(p[-1]),
+            )
+        return H
