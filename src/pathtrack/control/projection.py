@@ -1,0 +1,193 @@
+"""The reachable normal accelerations and the projection QP (Section IV-A, Fig. 5).
+
+Within the torque box ``T~`` of eqs (18)-(19), joint ``i`` allows
+
+.. math::
+    \\tilde\\tau^{\\min}_i \\le \\tilde M_{x,i} \\ddot x + \\tilde m_{s,i} \\ddot s
+    \\le \\tilde\\tau^{\\max}_i .
+
+The set ``U~'`` of normal accelerations ``xdd`` for which *some* ``sdd``
+satisfies every joint is the projection of ``U~ = M~^-1 T~`` along the ``sdd``
+axis. It is computed here exactly by Fourier-Motzkin elimination of ``sdd``:
+every "``sdd >= ...``" side of one joint is paired with every "``sdd <= ...``"
+side of another, which gives at most ``n (n - 1)`` half-spaces ``G xdd <= h``
+(rows of joints with ``m~s_i = 0`` are kept as they are, eq 22's note). The
+projection of ``xdd_c`` onto ``U~'`` is then a strictly convex QP with an
+identity Hessian, solved through ``qpsolvers``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import qpsolvers
+import scipy.sparse
+
+from pathtrack.arrays import FloatArray
+from pathtrack.exceptions import SolverError
+
+
+@dataclasses.dataclass(frozen=True)
+class ReachableSet:
+    """``U~' = {xdd : G xdd <= h}``, the normal accelerations the torque box allows.
+
+    Attributes:
+        G: Unit-norm rows, shape ``(r, m - 1)``.
+        h: Right-hand sides, shape ``(r,)``, in the units of ``xdd``.
+    """
+
+    G: FloatArray
+    h: FloatArray
+
+    def contains(self, xdd: FloatArray, tol: float = 1e-9) -> bool:
+        """Return True if ``G xdd <= h + tol``."""
+        return bool(np.all(self.G @ xdd <= self.h + tol))
+
+
+def sdd_interval(
+    M_x: FloatArray, m_s: FloatArray, lower: FloatArray, upper: FloatArray, xdd: FloatArray
+) -> tuple[float, float]:
+    """Return the interval of ``sdd`` that realises ``xdd`` within the torque box (eq 22).
+
+    Args:
+        M_x: ``M~x``, shape ``(nv, m - 1)``.
+        m_s: ``m~s``, shape ``(nv,)``.
+        lower: ``tau_min - b~``, shape ``(nv,)``.
+        upper: ``tau_max - b~``, shape ``(nv,)``.
+        xdd: Normal acceleration, shape ``(m - 1,)``.
+
+    Returns:
+        ``(sdd_min, sdd_max)``; empty (``sdd_min > sdd_max``) when ``xdd`` is not
+        reachable. A joint with ``m~s_i = 0`` bounds nothing but makes the
+        interval empty if its torque ``M~x_i xdd`` leaves the box.
+    """
+    r = M_x @ xdd
+    lo_t = lower - r
+    hi_t = upper - r
+    scale = float(np.max(np.abs(m_s)))
+    tiny = 1e-12 * scale if scale > 0 else 1e-300
+    lo, hi = -math.inf, math.inf
+    for k in range(m_s.size):
+        sigma = m_s[k]
+        if sigma > tiny:
+            lo = max(lo, lo_t[k] / sigma)
+            hi = min(hi, hi_t[k] / sigma)
+        elif sigma < -tiny:
+            lo = max(lo, hi_t[k] / sigma)
+            hi = min(hi, lo_t[k] / sigma)
+        elif lo_t[k] > 0 or hi_t[k] < 0:
+            return math.inf, -math.inf
+    return lo, hi
+
+
+def reachable_set(
+    M_x: FloatArray, m_s: FloatArray, lower: FloatArray, upper: FloatArray
+) -> ReachableSet:
+    """Return ``U~'`` as half-spaces, by Fourier-Motzkin elimination of ``sdd``.
+
+    Args:
+        M_x: ``M~x``, shape ``(nv, m - 1)``.
+        m_s: ``m~s``, shape ``(nv,)``.
+        lower: ``tau_min - b~``, shape ``(nv,)``.
+        upper: ``tau_max - b~``, shape ``(nv,)``.
+    """
+    # Rows alpha^T xdd + beta sdd <= gamma: the upper and the lower side of every joint.
+    alpha = np.vstack([M_x, -M_x])  # (2n, m-1)
+    beta = np.concatenate([m_s, -m_s])  # (2n,)
+    gamma = np.concatenate([upper, -lower])  # (2n,)
+    pos = beta > 0
+    neg = beta < 0
+    zero = ~(pos | neg)
+    bp, bn = beta[pos], beta[neg]
+    # Pair k (beta_k > 0) with l (beta_l < 0): (-beta_l alpha_k + beta_k alpha_l) xdd <= ...
+    G = -bn[None, :, None] * alpha[pos][:, None, :] + bp[:, None, None] * alpha[neg][None, :, :]
+    h = -bn[None, :] * gamma[pos][:, None] + bp[:, None] * gamma[neg][None, :]
+    G = np.concatenate([G.reshape(-1, alpha.shape[1]), alpha[zero]])
+    h = np.concatenate([h.reshape(-1), gamma[zero]])
+    norms = np.sqrt(np.einsum("ij,ij->i", G, G))
+    scale = float(norms.max()) if norms.size else 0.0
+    keep = norms > 1e-12 * max(scale, 1e-300)  # drops the pairs of a joint with itself
+    return ReachableSet(G=G[keep] / norms[keep, None], h=h[keep] / norms[keep])
+
+
+class Projector:
+    """Closest reachable normal acceleration: ``argmin |xdd - xdd_c|^2`` over ``U~'``.
+
+    Args:
+        solver: A ``qpsolvers`` solver name (checked against
+            ``qpsolvers.available_solvers``); ``"osqp"`` runs with tight
+            tolerances and polishing so that the torques stay within limits.
+    """
+
+    def __init__(self, solver: str = "daqp") -> None:
+        if solver not in qpsolvers.available_solvers:
+            raise SolverError(
+                f"QP solver {solver!r} is not available; installed: "
+                f"{sorted(qpsolvers.available_solvers)}"
+            )
+        self.solver = solver
+        self._options: dict[str, object] = dict(_TIGHT_OPTIONS.get(solver, {}))
+        self._sparse = solver in _SPARSE_SOLVERS
+        self.last_solve_time = 0.0
+
+    def build_problem(self, xdd_c: FloatArray, reachable: ReachableSet) -> qpsolvers.Problem:
+        """Return the QP ``min 1/2 |xdd|^2 - xdd_c^T xdd  s.t.  G xdd <= h`` (no solve)."""
+        dim = xdd_c.size
+        P, G = np.eye(dim), reachable.G
+        if self._sparse:
+            P, G = scipy.sparse.csc_matrix(P), scipy.sparse.csc_matrix(G)
+        return qpsolvers.Problem(P=P, q=-np.asarray(xdd_c, dtype=float), G=G, h=reachable.h)
+
+    def project(self, xdd_c: FloatArray, reachable: ReachableSet) -> FloatArray:
+        """Return the point of ``U~'`` closest to ``xdd_c``.
+
+        Raises:
+            SolverError: If the solver fails; the problem and its answer are attached.
+        """
+        problem = self.build_problem(xdd_c, reachable)
+        start = time.perf_counter()
+        try:
+            solution = qpsolvers.solve_problem(problem, solver=self.solver, **self._options)
+        except Exception as exc:  # noqa: BLE001 - any solver failure becomes a SolverError
+            raise SolverError(f"QP solver {self.solver!r} failed: {exc}", problem) from exc
+        finally:
+            self.last_solve_time = time.perf_counter() - start
+        if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
+            raise SolverError(
+                f"QP solver {self.solver!r} found no projection onto the reachable set",
+                problem,
+                solution,
+            )
+        xdd = np.asarray(solution.x, dtype=float)
+        if not reachable.contains(xdd, 0.0):
+            # An iterative solver's answer may sit just outside U~': pull it in along
+            # the ray to the origin (inside U~' near the path), so torques stay in limits.
+            xdd = pull_inside(xdd, reachable)
+        return xdd
+
+
+def pull_inside(xdd: FloatArray, reachable: ReachableSet) -> FloatArray:
+    """Return ``alpha xdd`` with the largest ``alpha`` in [0, 1] inside ``U~'``.
+
+    ``U~'`` contains the origin whenever zero normal acceleration is possible
+    (always near the nominal trajectory, Section IV-A); otherwise the result
+    is the origin, the safest normal command there is.
+    """
+    g = reachable.G @ xdd
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.where(g > 0, reachable.h / g, math.inf)
+    alpha = float(np.clip(np.min(ratios, initial=1.0), 0.0, 1.0))
+    return alpha * xdd
+
+
+# Tolerances that make the iterative solvers exact enough for torque limits to hold.
+_TIGHT_OPTIONS: dict[str, dict[str, object]] = {
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 20000,
+             "verbose": False},
+    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 100000},
+    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+}
+_SPARSE_SOLVERS = {"osqp", "clarabel", "scs", "highs"}

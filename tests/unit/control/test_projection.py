@@ -1,0 +1,96 @@
+"""The projection onto U~' against a closed form (n = 2) and bounded least squares (any n)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.optimize import lsq_linear
+
+from pathtrack import SolverError
+from pathtrack.control.projection import Projector, reachable_set, sdd_interval
+
+# proxqp is left out: at tolerances tight enough for torque limits it fails to
+# converge on some n >= 6 projections (seen with seeds 79 and others).
+SOLVERS = [s for s in ("daqp", "quadprog", "osqp", "clarabel")
+           if s in qpsolvers.available_solvers]
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+
+
+def _random_problem(rng, n):
+    """A well-conditioned M~ = M H and a box containing the origin's neighbourhood."""
+    M_tilde = rng.normal(size=(n, n)) + 2.0 * np.eye(n)
+    tau_max = rng.uniform(0.5, 3.0, n)
+    b_tilde = rng.uniform(-0.4, 0.4, n) * tau_max
+    lower, upper = -tau_max - b_tilde, tau_max - b_tilde
+    return M_tilde[:, :-1], M_tilde[:, -1], lower, upper, np.linalg.inv(M_tilde)
+
+
+def _brute_force(M_inv, lower, upper, xdd_c):
+    """Closest A_x tau~ to xdd_c over the box, A = M~^-1 (scipy's bounded least squares)."""
+    A_x = M_inv[:-1]
+    result = lsq_linear(A_x, xdd_c, bounds=(lower, upper), method="bvls", tol=1e-14)
+    return A_x @ result.x
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@given(seed=seeds)
+def test_n2_projection_is_the_interval_clip(solver, seed):
+    rng = np.random.default_rng(seed)
+    M_x, m_s, lower, upper, M_inv = _random_problem(rng, 2)
+    A_x = M_inv[0]
+    lo = float(np.sum(np.minimum(A_x * lower, A_x * upper)))
+    hi = float(np.sum(np.maximum(A_x * lower, A_x * upper)))
+    xdd_c = np.array([rng.choice([-1.0, 1.0]) * rng.uniform(1.01, 3.0) * max(abs(lo), abs(hi))])
+    reachable = reachable_set(M_x, m_s, lower, upper)
+    projected = Projector(solver).project(xdd_c, reachable)
+    expected = np.clip(xdd_c, lo, hi)
+    tol = 1e-6 if solver in ("osqp", "clarabel") else 1e-9
+    np.testing.assert_allclose(projected, expected, atol=tol * (1 + abs(hi - lo)))
+    # and the interval of sdd it leaves is (almost) a single point
+    s_lo, s_hi = sdd_interval(M_x, m_s, lower, upper, projected)
+    assert s_hi - s_lo < 1e-4 * (1 + abs(s_lo))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("n", [3, 6, 7])
+@given(seed=seeds)
+def test_projection_matches_bounded_least_squares(solver, n, seed):
+    rng = np.random.default_rng(seed)
+    M_x, m_s, lower, upper, M_inv = _random_problem(rng, n)
+    xdd_c = rng.normal(scale=20.0, size=n - 1)
+    reachable = reachable_set(M_x, m_s, lower, upper)
+    projected = Projector(solver).project(xdd_c, reachable)
+    expected = _brute_force(M_inv, lower, upper, xdd_c)
+    scale = 1 + np.abs(expected).max()
+    tol = 1e-5 if solver in ("osqp", "clarabel") else 1e-8
+    np.testing.assert_allclose(projected, expected, atol=tol * scale)
+    s_lo, s_hi = sdd_interval(M_x, m_s, lower, upper, projected)
+    assert s_lo <= s_hi + 1e-6 * scale
+
+
+@given(seed=seeds)
+def test_reachable_set_agrees_with_the_sdd_interval(seed):
+    """xdd is in U~' exactly when eq (22) leaves a non-empty sdd interval."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 7))
+    M_x, m_s, lower, upper, _ = _random_problem(rng, n)
+    if rng.uniform() < 0.3:
+        M_x[0] *= 1.0
+        m_s[0] = 0.0  # a joint whose m~s vanishes (eq 22's note)
+    reachable = reachable_set(M_x, m_s, lower, upper)
+    for _ in range(20):
+        xdd = rng.normal(scale=2.0, size=n - 1)
+        s_lo, s_hi = sdd_interval(M_x, m_s, lower, upper, xdd)
+        margin = reachable.G @ xdd - reachable.h
+        if np.max(margin) < -1e-9:
+            assert s_lo <= s_hi
+        elif np.max(margin) > 1e-9:
+            assert s_lo > s_hi
+
+
+def test_unknown_solver_lists_the_installed_ones():
+    with pytest.raises(SolverError, match=r"'nosuch' is not available; installed: \[.*'daqp'"):
+        Projector("nosuch")
