@@ -18,6 +18,7 @@ import numpy.typing as npt
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.dynamics.path_dynamics import PathDynamics
 from pathtrack.exceptions import KinematicsError, PathDomainError
+from pathtrack.robot.model import RobotModel
 from pathtrack.robot.spaces import difference
 
 
@@ -113,6 +114,52 @@ class JointPath:
     def num_nodes(self) -> int:
         """N + 1."""
         return int(self.s.size)
+
+    def evaluate(
+        self, s: float, robot: RobotModel
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return ``(q, q', q'')`` at any ``s`` by quintic Hermite interpolation.
+
+        Within a segment the tangent offset from the left node matches
+        ``q, q', q''`` at both nodes, so the error is O(h^6) in ``q``.
+
+        Args:
+            s: Path parameter, clamped to the grid.
+            robot: The robot (for ``pin.integrate`` / ``pin.difference``).
+        """
+        grid = self.s
+        s = min(max(float(s), float(grid[0])), float(grid[-1]))
+        i = min(max(int(np.searchsorted(grid, s, side="right")) - 1, 0), grid.size - 2)
+        h = float(grid[i + 1] - grid[i])
+        tau = (s - float(grid[i])) / h
+        d1 = robot.difference(self.q[i], self.q[i + 1])
+        v0, v1 = self.dq[i] * h, self.dq[i + 1] * h
+        a0, a1 = self.ddq[i] * h * h, self.ddq[i + 1] * h * h
+        t2, t3 = tau * tau, tau * tau * tau
+        t4, t5 = t3 * tau, t3 * t2
+        # Quintic Hermite basis (position, slope and curvature at both ends); the
+        # offset is taken from the left node, so its position basis drops out.
+        h10 = tau - 6 * t3 + 8 * t4 - 3 * t5
+        h20 = 0.5 * (t2 - 3 * t3 + 3 * t4 - t5)
+        h01 = 10 * t3 - 15 * t4 + 6 * t5
+        h11 = -4 * t3 + 7 * t4 - 3 * t5
+        h21 = 0.5 * (t3 - 2 * t4 + t5)
+        dh00 = -30 * t2 + 60 * t3 - 30 * t4
+        dh10 = 1 - 18 * t2 + 32 * t3 - 15 * t4
+        dh20 = 0.5 * (2 * tau - 9 * t2 + 12 * t3 - 5 * t4)
+        dh01 = -dh00
+        dh11 = -12 * t2 + 28 * t3 - 15 * t4
+        dh21 = 0.5 * (3 * t2 - 8 * t3 + 5 * t4)
+        ddh00 = -60 * tau + 180 * t2 - 120 * t3
+        ddh10 = -36 * tau + 96 * t2 - 60 * t3
+        ddh20 = 0.5 * (2 - 18 * tau + 36 * t2 - 20 * t3)
+        ddh01 = -ddh00
+        ddh11 = -24 * tau + 84 * t2 - 60 * t3
+        ddh21 = 0.5 * (6 * tau - 24 * t2 + 20 * t3)
+        offset = h10 * v0 + h20 * a0 + h01 * d1 + h11 * v1 + h21 * a1
+        slope = (dh10 * v0 + dh20 * a0 + dh01 * d1 + dh11 * v1 + dh21 * a1) / h
+        curv = (ddh10 * v0 + ddh20 * a0 + ddh01 * d1 + ddh11 * v1 + ddh21 * a1) / (h * h)
+        return robot.integrate(self.q[i], offset), slope, curv
 
 
 def compute_joint_path(

@@ -63,3 +63,16 @@ def test_path_out_of_reach_names_the_s_where_it_fails():
         compute_joint_path(dynamics, np.linspace(-np.pi / 2, np.pi / 2, 101) + np.pi / 2 * 0,
                            [-0.3, 0.6])
     assert info.value.s is not None
+
+
+def test_interpolation_between_nodes_matches_the_exact_ik(joint_path_case):
+    dynamics, path = joint_path_case
+    robot = dynamics.robot
+    rng = np.random.default_rng(3)
+    for s in rng.uniform(path.s[0], path.s[-1], 25):
+        q, dq, ddq = path.evaluate(s, robot)
+        q_exact = solve_ik(dynamics, s, q)
+        dq_exact, ddq_exact = dynamics.joint_derivatives(q_exact, s)
+        assert np.max(np.abs(robot.difference(q_exact, q))) < 1e-9
+        assert_close(dq, dq_exact, rtol=1e-7, atol=1e-8, what="interpolated q'")
+        assert_close(ddq, ddq_exact, rtol=1e-5, atol=1e-6, what="interpolated q''")
