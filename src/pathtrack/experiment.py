@@ -1,0 +1,290 @@
+"""Experiment files: the robot, the path, the planner and the run, in TOML.
+
+An experiment file has the tables ``[robot]``, ``[path]``, ``[start]``,
+``[planner]`` and, for tracking runs, ``[controller]``, ``[plant]`` and
+``[initial]``. Every key is checked: a misspelt key or a value of the wrong
+kind is a :class:`~pathtrack.exceptions.ConfigError` naming the table, the
+key and what is accepted. See ``src/pathtrack/experiments/*.toml``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import sys
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pathtrack import paths
+from pathtrack.arrays import FloatArray
+from pathtrack.exceptions import ConfigError, PathtrackError
+from pathtrack.paths.base import PathCoordinates
+from pathtrack.robot import RobotModel, load_robot
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+EXPERIMENTS_DIR = Path(__file__).parent / "experiments"
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerSettings:
+    """Settings of the minimum-time planner.
+
+    Attributes:
+        grid_points: Number of grid intervals N (N + 1 nodes).
+        sd_start: Path velocity at ``s0``, in the path's unit per second.
+        sd_end: Path velocity at ``sf``.
+        torque_scale: Plan with this fraction of the torque limits (a margin
+            for the controller; 1 uses the full limits).
+    """
+
+    grid_points: int = 1000
+    sd_start: float = 0.0
+    sd_end: float = 0.0
+    torque_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.grid_points < 2:
+            raise ConfigError(f"planner.grid_points must be >= 2, got {self.grid_points}")
+        if not 0 < self.torque_scale <= 1:
+            raise ConfigError(f"planner.torque_scale must be in (0, 1], got {self.torque_scale}")
+        if self.sd_start < 0 or self.sd_end < 0:
+            raise ConfigError("planner.sd_start and planner.sd_end must be >= 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """A parsed experiment file.
+
+    Attributes:
+        name: Experiment name (the file's stem unless given).
+        robot: The robot model of the controller and the planner.
+        coords: The path coordinate system.
+        q_start: Seed configuration of the inverse kinematics at ``s0``
+            (selects the branch, e.g. planar2's elbow), shape ``(nq,)``.
+        planner: Planner settings.
+        tables: The raw tables, for the run settings of later layers.
+        source: The file it came from, if any.
+    """
+
+    name: str
+    robot: RobotModel
+    coords: PathCoordinates
+    q_start: FloatArray
+    planner: PlannerSettings
+    tables: Mapping[str, Any]
+    source: Path | None = None
+
+    def describe(self) -> dict[str, Any]:
+        """Return the robot and the path as JSON-ready values."""
+        return {
+            "robot": {
+                "name": self.robot.name,
+                "urdf": str(self.robot.urdf_path),
+                "tool_frame": self.robot.tool_frame,
+                "tau_min": self.robot.tau_min.tolist(),
+                "tau_max": self.robot.tau_max.tolist(),
+            },
+            "path": _jsonable(dict(self.tables.get("path", {}))),
+        }
+
+
+def load_experiment(source: str | Path) -> Experiment:
+    """Parse an experiment file: a path, or the name of a shipped one (e.g. ``paper``).
+
+    Raises:
+        ConfigError: Missing file, TOML syntax error, unknown key or bad value.
+    """
+    path = Path(source)
+    if not path.is_file():
+        shipped = EXPERIMENTS_DIR / f"{source}.toml"
+        if shipped.is_file():
+            path = shipped
+        else:
+            names = sorted(p.stem for p in EXPERIMENTS_DIR.glob("*.toml"))
+            raise ConfigError(
+                f"experiment {str(source)!r} is neither a file nor a shipped experiment; "
+                f"shipped: {names}"
+            )
+    try:
+        tables = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"experiment file {path} is not valid TOML: {exc}") from exc
+    return experiment_from_dict(tables, name=path.stem, source=path)
+
+
+def experiment_from_dict(
+    tables: Mapping[str, Any], *, name: str = "experiment", source: Path | None = None
+) -> Experiment:
+    """Build an :class:`Experiment` from already parsed tables (see :func:`load_experiment`)."""
+    _check_keys(tables, "experiment", {"name", "robot", "path", "start", "planner", "controller",
+                                       "plant", "initial", "run"})
+    robot_table = dict(_table(tables, "robot", required=True))
+    _check_keys(robot_table, "robot", {"name", "urdf", "tool_frame", "torque_limits",
+                                       "friction", "locked_joints", "package_dirs"})
+    try:
+        robot = _build_robot(robot_table)
+        coords = build_path(_table(tables, "path", required=True))
+    except PathtrackError as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{exc}") from exc
+    start = _table(tables, "start")
+    _check_keys(start, "start", {"q"})
+    if "q" in start:
+        q_start = robot.check_configuration(start["q"])
+    else:
+        q_start = robot.neutral()
+    planner_table = _table(tables, "planner")
+    _check_keys(planner_table, "planner", {f.name for f in dataclasses.fields(PlannerSettings)})
+    planner = PlannerSettings(**planner_table)
+    return Experiment(
+        name=str(tables.get("name", name)),
+        robot=robot,
+        coords=coords,
+        q_start=q_start,
+        planner=planner,
+        tables=tables,
+        source=source,
+    )
+
+
+def _build_robot(table: Mapping[str, Any]) -> RobotModel:
+    if ("name" in table) == ("urdf" in table):
+        raise ConfigError("[robot] needs exactly one of 'name' (a robot name) or 'urdf' (a path)")
+    source = table.get("name") or table["urdf"]
+    limits = table.get("torque_limits")
+    return load_robot(
+        source,
+        tool_frame=table.get("tool_frame"),
+        torque_limits=limits,
+        friction=table.get("friction"),
+        locked_joints=table.get("locked_joints"),
+        package_dirs=table.get("package_dirs", ()),
+    )
+
+
+# ------------------------------------------------------------------------ paths
+def build_path(table: Mapping[str, Any]) -> PathCoordinates:
+    """Build path coordinates from a ``[path]`` table: ``type`` plus the class's arguments.
+
+    Nested systems (``pose``, ``heading``) take a ``position`` table of their own.
+    """
+    table = dict(table)
+    kind = table.pop("type", None)
+    if kind not in PATH_TYPES:
+        raise ConfigError(f"[path] type {kind!r} unknown; types: {sorted(PATH_TYPES)}")
+    return PATH_TYPES[kind](table)
+
+
+def _constructor(cls: type) -> Callable[[dict[str, Any]], PathCoordinates]:
+    def build(table: dict[str, Any]) -> PathCoordinates:
+        signature = inspect.signature(cls)
+        accepted = set(signature.parameters)
+        unknown = set(table) - accepted
+        if unknown:
+            raise ConfigError(
+                f"[path] of type {cls.__name__}: unknown keys {sorted(unknown)}; "
+                f"accepted: {sorted(accepted)}"
+            )
+        kwargs = {k: _tuple_if_pair(k, v) for k, v in table.items()}
+        try:
+            return cls(**kwargs)
+        except TypeError as exc:
+            raise ConfigError(f"[path] of type {cls.__name__}: {exc}") from exc
+
+    return build
+
+
+def _tuple_if_pair(key: str, value: Any) -> Any:
+    if key == "s_range":
+        return tuple(float(v) for v in value)
+    if isinstance(value, list):
+        return np.asarray(value, dtype=float)
+    return value
+
+
+def _nested(cls_name: str, build_orientation: Callable[[Any], Any]) -> Callable[..., Any]:
+    def build(table: dict[str, Any]) -> PathCoordinates:
+        cls = getattr(paths, cls_name)
+        if "position" not in table:
+            raise ConfigError(f"[path] of type {cls_name} needs a [path.position] table")
+        position = build_path(table.pop("position"))
+        keys = set(table)
+        key = "orientation" if cls_name == "PoseCoordinates" else "heading"
+        if keys != {key}:
+            raise ConfigError(f"[path] of type {cls_name} takes 'position' and '{key}', "
+                              f"got {sorted(keys | {'position'})}")
+        return cls(position, build_orientation(table[key]))
+
+    return build
+
+
+def _orientation(value: Any) -> Any:
+    if isinstance(value, Mapping) and "s_keys" in value:
+        rotations = np.asarray(value["rotations"], dtype=float)
+        return paths.KeyOrientations(np.asarray(value["s_keys"], dtype=float), rotations)
+    if isinstance(value, Mapping) and "rpy" in value:
+        import pinocchio as pin
+
+        return paths.ConstantOrientation(pin.rpy.rpyToMatrix(*map(float, value["rpy"])))
+    return paths.ConstantOrientation(np.asarray(value, dtype=float))
+
+
+def _heading(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return (np.asarray(value["s_keys"], dtype=float), np.asarray(value["angles"], dtype=float))
+    return float(value)
+
+
+def _path_types() -> dict[str, Callable[[dict[str, Any]], PathCoordinates]]:
+    types: dict[str, Callable[[dict[str, Any]], PathCoordinates]] = {}
+    for key, cls_name in (("polar", "PolarCircle"), ("cylindrical", "CylindricalCircle"),
+                          ("spherical", "SphericalCircle"), ("line", "StraightLine"),
+                          ("frenet", "FrenetCurve")):
+        if hasattr(paths, cls_name):
+            types[key] = _constructor(getattr(paths, cls_name))
+    if hasattr(paths, "PoseCoordinates"):
+        types["pose"] = _nested("PoseCoordinates", _orientation)
+    if hasattr(paths, "HeadingCoordinates"):
+        types["heading"] = _nested("HeadingCoordinates", _heading)
+    return types
+
+
+PATH_TYPES = _path_types()
+
+
+# ---------------------------------------------------------------------- helpers
+def _table(tables: Mapping[str, Any], key: str, *, required: bool = False) -> dict[str, Any]:
+    if key not in tables:
+        if required:
+            raise ConfigError(f"experiment needs a [{key}] table")
+        return {}
+    value = tables[key]
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"[{key}] must be a table, got {type(value).__name__}")
+    return dict(value)
+
+
+def _check_keys(table: Mapping[str, Any], where: str, accepted: set[str]) -> None:
+    unknown = set(table) - accepted
+    if unknown:
+        raise ConfigError(
+            f"[{where}]: unknown keys {sorted(unknown)}; accepted: {sorted(accepted)}"
+        )
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value

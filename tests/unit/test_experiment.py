@@ -1,0 +1,66 @@
+"""Experiment files: the shipped paper case parses; bad files get errors that name the key."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pathtrack import ConfigError
+from pathtrack.experiment import load_experiment
+
+PAPER = """
+[robot]
+name = "planar2"
+[path]
+type = "polar"
+center = [0.4, 0.0]
+radius = 0.1
+[start]
+q = [-0.5, 1.2]
+"""
+
+
+def test_shipped_paper_experiment_is_the_papers_case():
+    experiment = load_experiment("paper")
+    assert experiment.robot.name == "planar2"
+    np.testing.assert_array_equal(experiment.robot.tau_max, [2.0, 1.0])
+    np.testing.assert_allclose(experiment.coords.path_point(0.0), [0.5, 0.0], atol=1e-15)
+    assert experiment.coords.s_range == pytest.approx((0.0, 2 * np.pi))
+    assert experiment.planner.grid_points == 1000
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "exp.toml"
+    path.write_text(text)
+    return path
+
+
+def test_unknown_key_is_named(tmp_path):
+    with pytest.raises(ConfigError, match=r"\[planner\]: unknown keys \['grid'\]"):
+        load_experiment(_write(tmp_path, PAPER + "[planner]\ngrid = 10\n"))
+
+
+def test_unknown_path_type_lists_the_types(tmp_path):
+    with pytest.raises(ConfigError, match=r"type 'ellipse' unknown; types: \[.*'polar'"):
+        load_experiment(_write(tmp_path, PAPER.replace('"polar"', '"ellipse"')))
+
+
+def test_unknown_path_parameter_lists_the_accepted_ones(tmp_path):
+    text = PAPER.replace("radius = 0.1", "radius = 0.1\nradious = 0.2")
+    with pytest.raises(ConfigError, match=r"unknown keys \['radious'\]; accepted: .*'radius'"):
+        load_experiment(_write(tmp_path, text))
+
+
+def test_toml_syntax_error_is_reported(tmp_path):
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_experiment(_write(tmp_path, PAPER + "[planner\n"))
+
+
+def test_robot_errors_become_config_errors(tmp_path):
+    with pytest.raises(ConfigError, match=r"'planar9' is neither a robot name"):
+        load_experiment(_write(tmp_path, PAPER.replace('"planar2"', '"planar9"')))
+
+
+def test_missing_experiment_lists_the_shipped_ones():
+    with pytest.raises(ConfigError, match=r"shipped: \[.*'paper'"):
+        load_experiment("no-such-experiment")
