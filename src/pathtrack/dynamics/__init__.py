@@ -5,6 +5,7 @@ from pathtrack.dynamics.joint_path import (
     JointPath,
     compute_joint_path,
     solve_ik,
+    solve_ik_point,
 )
 from pathtrack.dynamics.path_dynamics import PathDynamics, PathState
 
@@ -15,4 +16,5 @@ __all__ = [
     "PathState",
     "compute_joint_path",
     "solve_ik",
+    "solve_ik_point",
 ]

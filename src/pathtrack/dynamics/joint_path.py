@@ -19,7 +19,7 @@ from pathtrack.arrays import FloatArray, frozen
 from pathtrack.dynamics.path_dynamics import PathDynamics
 from pathtrack.exceptions import KinematicsError, PathDomainError
 from pathtrack.robot.model import RobotModel
-from pathtrack.robot.spaces import difference
+from pathtrack.robot.spaces import OperationalSpace, difference
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,8 +46,9 @@ def solve_ik(
     settings: IKSettings = IKSettings(),
     *,
     damped: bool = False,
+    x: npt.ArrayLike | None = None,
 ) -> FloatArray:
-    """Return a configuration that puts the tool on the desired path at ``s``.
+    """Return a configuration that puts the tool at path coordinates ``[x, s]``.
 
     Args:
         dynamics: Robot and path coordinates.
@@ -55,16 +56,48 @@ def solve_ik(
         q_seed: Initial guess, shape ``(nq,)``; the solution stays on its branch.
         settings: Newton settings.
         damped: Use damped least squares (robust far from the solution).
+        x: Normal coordinates, shape ``(m - 1,)``; default ``x_desired`` (on the path).
 
     Returns:
         The configuration, shape ``(nq,)``.
 
     Raises:
-        KinematicsError: If Newton does not reach the tolerance: the path point
-            is out of the arm's reach or the arm is singular there.
+        KinematicsError: If Newton does not reach the tolerance: the point is
+            out of the arm's reach or the arm is singular there.
     """
-    robot, coords, space = dynamics.robot, dynamics.coords, dynamics.space
-    target = coords.path_point(s)
+    coords = dynamics.coords
+    if x is None:
+        target = coords.path_point(s)
+    else:
+        target = coords.to_operational(np.append(np.asarray(x, dtype=float), s))
+    return solve_ik_point(dynamics.robot, coords.space, target, q_seed, settings,
+                          damped=damped, s=s)
+
+
+def solve_ik_point(
+    robot: RobotModel,
+    space: OperationalSpace,
+    target: FloatArray,
+    q_seed: FloatArray,
+    settings: IKSettings = IKSettings(),
+    *,
+    damped: bool = False,
+    s: float | None = None,
+) -> FloatArray:
+    """Return a configuration whose tool is at the operational point ``target``.
+
+    Args:
+        robot: The robot.
+        space: The operational space of ``target``.
+        target: Operational point, shape ``(space.point_size,)``.
+        q_seed: Initial guess, shape ``(nq,)``.
+        settings: Newton settings.
+        damped: Use damped least squares (robust far from the solution).
+        s: The path parameter of the target, for error messages.
+
+    Raises:
+        KinematicsError: If Newton does not reach the tolerance.
+    """
     q = np.array(q_seed, dtype=float)
     residual = math.inf
     lam2 = settings.damping**2
@@ -85,11 +118,12 @@ def solve_ik(
         if norm > settings.max_step:
             step *= settings.max_step / norm
         q = robot.integrate(q, step)
+    where = "" if s is None else f" at s = {s:.6g}"
     raise KinematicsError(
-        f"inverse kinematics did not reach the path at s = {s:.6g} {coords.s_unit}: residual "
-        f"{residual:.3g} after {settings.max_iterations} iterations; the path point "
-        f"{np.array2string(target, precision=4)} is probably out of the arm's reach or at a "
-        "singular configuration",
+        f"inverse kinematics did not reach the target{where}: residual {residual:.3g} after "
+        f"{settings.max_iterations} iterations; the point "
+        f"{np.array2string(target, precision=4)} is probably out of the arm's reach or at "
+        "a singular configuration",
         s=s,
     )
 
