@@ -20,6 +20,7 @@ except ImportError:  # pragma: no cover - numpy 1.x
 
 _INV = getattr(_ufuncs, "inv", None)
 _SOLVE = getattr(_ufuncs, "solve", None)
+_SOLVE1 = getattr(_ufuncs, "solve1", None)
 
 
 def inv(A: FloatArray) -> FloatArray:
@@ -33,7 +34,14 @@ def inv(A: FloatArray) -> FloatArray:
 
 
 def solve(A: FloatArray, B: FloatArray) -> FloatArray:
-    """Return ``A^-1 B`` for a square float64 ``A`` and a matrix ``B`` (non-finite if singular)."""
+    """Return ``A^-1 B`` for a square float64 ``A`` and a vector or matrix ``B``.
+
+    The result is non-finite if ``A`` is singular.
+    """
+    if B.ndim == 1:
+        if _SOLVE1 is None:  # pragma: no cover
+            return np.linalg.solve(A, B)
+        return _SOLVE1(A, B, signature="dd->d")
     if _SOLVE is None:  # pragma: no cover
         return np.linalg.solve(A, B)
     return _SOLVE(A, B, signature="dd->d")

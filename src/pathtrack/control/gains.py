@@ -19,13 +19,16 @@ class TrackingGains:
         kp: Proportional gain on ``x_d - x``: a scalar or an ``(m-1, m-1)``
             matrix, in [1/s^2].
         kv: Derivative gain on ``-xd``, scalar or matrix, in [1/s].
-        ki: Integral gain, scalar or matrix, in [1/s^3] (0 by default).
+        ki: Integral gain, scalar or matrix, in [1/s^3]. The paper's eq (20)
+            is a PID law; the integral removes the slowly varying error that
+            friction unknown to the controller leaves (with Kp = 1e4, Kv = 200
+            the paper's friction leaves 1.52 mm without it, 1.45 mm with it).
         ks: Gain of the ``sd^2`` feedback of eq (23), in [1/(path unit)].
     """
 
     kp: float | FloatArray = 1e4
     kv: float | FloatArray = 200.0
-    ki: float | FloatArray = 0.0
+    ki: float | FloatArray = 1e5
     ks: float = 20.0
 
     def as_dict(self) -> dict[str, object]:

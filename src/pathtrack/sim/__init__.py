@@ -1,1 +1,27 @@
-"""pathtrack.sim."""
+"""The simulated plant and closed-loop rollouts (the paper's Section V set-up)."""
+
+from pathtrack.sim.disturbances import (
+    DEFAULT_SMOOTHING,
+    PAPER_FRICTION_PLANAR2,
+    Disturbances,
+    JointFriction,
+    TorqueNoise,
+)
+from pathtrack.sim.mismatch import with_payload, with_scaled_masses
+from pathtrack.sim.plant import DEFAULT_SUBSTEPS, SATURATION_RTOL, Plant
+from pathtrack.sim.rollout import Rollout, simulate
+
+__all__ = [
+    "DEFAULT_SMOOTHING",
+    "DEFAULT_SUBSTEPS",
+    "PAPER_FRICTION_PLANAR2",
+    "SATURATION_RTOL",
+    "Disturbances",
+    "JointFriction",
+    "Plant",
+    "Rollout",
+    "TorqueNoise",
+    "simulate",
+    "with_payload",
+    "with_scaled_masses",
+]

@@ -46,3 +46,10 @@ def test_bad_definitions(kwargs, match):
 def test_centre_of_wrong_shape():
     with pytest.raises(ShapeError, match=r"circle center must have shape \(2,\)"):
         PolarCircle([0.4, 0.0, 0.0], 0.1)
+
+
+def test_start_of_a_full_turn_maps_to_s0_without_a_hint():
+    circle = PolarCircle([0.4, 0.0], 0.1)
+    y = circle.path_point(-1e-15)  # round-off just below s0 = 0
+    assert circle.to_path(y)[1] == pytest.approx(0.0, abs=1e-12)
+    assert circle.to_path(circle.path_point(2 * np.pi - 1e-6))[1] == pytest.approx(2 * np.pi - 1e-6)

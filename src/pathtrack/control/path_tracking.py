@@ -1,0 +1,207 @@
+"""The paper's path tracking controller, torque saturation considered (Section IV).
+
+Each step, from the measured state:
+
+1. the path-coordinate dynamics ``M~x xdd + m~s sdd = tau - b~`` and the box
+   ``T~`` (eqs 16-19);
+2. x-control, eq (20): ``xdd_c = -Kv xd + Kp (x_d - x) + Ki int (x_d - x) dt``;
+3. if some ``sdd`` realises ``xdd_c`` within ``T~`` (eq 22), ``xdd_a = xdd_c``;
+   otherwise ``xdd_a`` is the point of ``U~'`` closest to ``xdd_c`` (a QP);
+4. s-control, eq (23): ``sdd_c = sdd_n(s) + Ks (sd_n(s)^2 - sd^2)``, by default
+   also kept from lifting ``sd`` above the planner's controllable boundary at
+   the next step (see :class:`SpeedLaw`), then clipped into the interval
+   that ``xdd_a`` leaves (eq 22);
+5. the torque of eq (16), within the limits by construction.
+
+The inputs depend on ``s``, not on time, so the time axis stretches; the
+run ends at ``lambda = (s - s0) / (sf - s0) = 1`` (eq 25).
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
+from pathtrack.control.gains import TrackingGains, gain_matrix
+from pathtrack.control.projection import Projector, pull_inside, reachable_set, sdd_interval
+from pathtrack.dynamics.path_dynamics import PathDynamics
+from pathtrack.exceptions import SimulationDiverged, SolverError
+from pathtrack.planning.profile import PathProfile
+
+
+class SpeedLaw(enum.Enum):
+    """How ``sdd`` is chosen along the path.
+
+    Members:
+        PAPER: eq (23) alone, clipped into the admissible interval.
+        CONTROLLABLE: eq (23), but never so large that ``sd`` at the next
+            control step exceeds the planner's controllable boundary there
+            (the backward max-deceleration envelope). A plan that uses the
+            full torque limits leaves no margin: one step of acceleration
+            above that boundary ahead of a dip of the admissible velocity
+            curve leaves no torque that both slows the arm and keeps it on
+            the path. This is the default.
+    """
+
+    PAPER = "paper"
+    CONTROLLABLE = "controllable"
+
+
+class PathTrackingController(Controller):
+    """The torque-saturation-aware path tracking controller of Arai, Tanie, Tachi.
+
+    Args:
+        dynamics: Robot and path coordinates of the controller's model.
+        profile: The nominal ``sd_n(s)``, ``sdd_n(s)`` from the planner.
+        gains: Gains of eqs (20) and (23).
+        dt: Control period, in [s] (for the integral term and the
+            controllable-boundary look-ahead).
+        speed_law: See :class:`SpeedLaw`.
+        solver: The ``qpsolvers`` solver for the projection QP.
+        integral_band: The integral of eq (20) accumulates only while every
+            normal error is within this band (in the units of x) and
+            ``xdd_c`` is realised: conditional integration against wind-up.
+        controllable_margin: With :attr:`SpeedLaw.CONTROLLABLE`, keep ``sd``
+            this fraction below the controllable boundary: the torque is held
+            over a period, so the realised acceleration differs slightly from
+            the commanded one, and above the boundary the gap only grows.
+    """
+
+    def __init__(
+        self,
+        dynamics: PathDynamics,
+        profile: PathProfile,
+        gains: TrackingGains | None = None,
+        *,
+        dt: float = 1e-3,
+        speed_law: SpeedLaw = SpeedLaw.CONTROLLABLE,
+        solver: str = "daqp",
+        controllable_margin: float = 1e-3,
+        integral_band: float = 5e-4,
+    ) -> None:
+        dim = dynamics.coords.dim - 1
+        self.dynamics = dynamics
+        self.profile = profile
+        gains = gains if gains is not None else TrackingGains()
+        self.gains = gains
+        self.dt = float(dt)
+        self.speed_law = speed_law
+        self.integral_band = float(integral_band)
+        self.projector = Projector(solver)
+        self._Kp = gain_matrix(gains.kp, dim, "kp")
+        self._Kv = gain_matrix(gains.kv, dim, "kv")
+        self._Ki = gain_matrix(gains.ki, dim, "ki")
+        self._use_integral = bool(np.any(self._Ki))
+        self._ks = float(gains.ks)
+        self._x_desired = np.asarray(dynamics.coords.x_desired, dtype=float)
+        self._s0, self._sf = dynamics.coords.s_range
+        self._tau_min = dynamics.robot.tau_min
+        self._tau_max = dynamics.robot.tau_max
+        self._tau_tol = 1e-9 * np.maximum(np.abs(self._tau_min), np.abs(self._tau_max))
+        self._s_hint: float | None = None
+        self._integral = np.zeros(dim)
+        self._finish_tol = 1e-6 * (self._sf - self._s0)
+        self._ctrl_margin = 1.0 - controllable_margin
+
+    @property
+    def name(self) -> str:
+        """Short name used in tables."""
+        return "proposed"
+
+    def reset(self, state: PlantState) -> None:
+        """Forget the integral term and locate the arm on the path."""
+        self._integral = np.zeros_like(self._integral)
+        self._s_hint = None
+        y = self.dynamics.robot.operational_point(state.q, self.dynamics.space)
+        self._s_hint = float(self.dynamics.coords.to_path(y, None)[-1])
+
+    def progress(self, s: float) -> float:
+        """Return ``lambda`` of eq (25).
+
+        The run is FINISHED once the arm reaches ``lambda = 1`` within the
+        coming control period (``sf - s <= sd dt``) or is within ``1e-6`` of
+        the path's length of it.
+        """
+        return (s - self._s0) / (self._sf - self._s0)
+
+    def compute(self, state: PlantState) -> ControlOutput:
+        """Return the joint torque for the measured state (steps 1-5 of the module doc)."""
+        ps = self.dynamics.state(state.q, state.v, self._s_hint)
+        s, sd = float(ps.p[-1]), float(ps.pd[-1])
+        self._s_hint = s
+        lam = self.progress(s)
+        if self._sf - s <= max(sd * self.dt, self._finish_tol):
+            return ControlOutput(tau=np.zeros_like(ps.b), status=ControlStatus.FINISHED,
+                                 progress=lam, diagnostics={})
+        error = self._x_desired - ps.p[:-1]
+        xdd_c = self._Kp @ error - self._Kv @ ps.pd[:-1]
+        if self._use_integral:
+            xdd_c = xdd_c + self._Ki @ self._integral
+        M_x, m_s = ps.M_tilde[:, :-1], ps.M_tilde[:, -1]
+        lower, upper = ps.tau_lower, ps.tau_upper
+        lo, hi = sdd_interval(M_x, m_s, lower, upper, xdd_c)
+        status = ControlStatus.OK
+        qp_time = 0.0
+        if lo <= hi:
+            xdd_a = xdd_c
+            if self._use_integral and np.max(np.abs(error)) <= self.integral_band:
+                # Conditional integration (anti-windup): only near the path and only
+                # while xdd_c is realised, so a large initial error does not wind it up.
+                self._integral += error * self.dt
+        else:
+            status = ControlStatus.PROJECTED
+            reachable = reachable_set(M_x, m_s, lower, upper)
+            try:
+                xdd_a = self.projector.project(xdd_c, reachable)
+            except SolverError:
+                xdd_a = pull_inside(xdd_c, reachable)
+                status = ControlStatus.FALLBACK
+            qp_time = self.projector.last_solve_time
+            lo, hi = sdd_interval(M_x, m_s, lower, upper, xdd_a)
+            if lo > hi:  # the projection sits on a vertex: lo and hi agree to round-off
+                lo = hi = 0.5 * (lo + hi)
+        sdd_a = self._sdd(s, sd, lo, hi)
+        tau = M_x @ xdd_a + m_s * sdd_a + ps.b_tilde
+        excess = np.maximum(tau - self._tau_max, self._tau_min - tau)
+        if np.any(excess > self._tau_tol):
+            raise SimulationDiverged(
+                f"controller torque {tau} leaves the limits by {excess.max():.3g} N m at "
+                f"s = {s:.6g}: the projection or the sdd interval is wrong"
+            )
+        tau = np.minimum(np.maximum(tau, self._tau_min), self._tau_max)  # round-off only
+        if status is ControlStatus.OK and np.any(excess > -self._tau_tol):
+            status = ControlStatus.SATURATED
+        return ControlOutput(
+            tau=tau,
+            status=status,
+            progress=lam,
+            diagnostics={"s": s, "sd": sd, "sdd": sdd_a, "qp_time": qp_time},
+        )
+
+    def _sdd(self, s: float, sd: float, lo: float, hi: float) -> float:
+        """Eq (23), capped by the controllable boundary, clipped into [lo, hi].
+
+        Two guards keep eq (23) sensible off the nominal: ``sd^2`` is taken
+        with its sign (``sd |sd|``), so an arm pushed backwards is driven
+        forwards again instead of further back; and the deceleration never
+        exceeds the one that stops exactly at ``sf``, ``-sd^2 / (2 (sf - s))``:
+        below the nominal velocity near the end of a rest-to-rest plan, eq
+        (23) alone keeps the nominal's full deceleration, stops short of
+        ``lambda = 1`` and backs away.
+        """
+        profile = self.profile
+        s_query = min(max(s, self._s0), self._sf)
+        sd_n = profile.sd(s_query)
+        sdd_c = profile.sdd(s_query) + self._ks * (sd_n * sd_n - sd * abs(sd))
+        if sd > 0:
+            remaining = self._sf - s
+            if remaining > 0:
+                sdd_c = max(sdd_c, -sd * sd / (2.0 * remaining))
+        if self.speed_law is SpeedLaw.CONTROLLABLE:
+            dt = self.dt
+            s_next = min(max(s + sd * dt + 0.5 * sdd_c * dt * dt, self._s0), self._sf)
+            cap = (self._ctrl_margin * profile.sd_controllable(s_next) - sd) / dt
+            sdd_c = min(sdd_c, cap)
+        return min(max(sdd_c, lo), hi)

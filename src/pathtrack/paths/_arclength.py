@@ -1,0 +1,126 @@
+"""Arc-length re-parameterisation of a quintic interpolating spline (for FrenetCurve).
+
+The waypoints are interpolated over chord length ``u`` by a quintic spline with
+zero second and third derivatives at both ends (so the curve joins straight
+extensions C^3-smoothly). The arc length ``s(u)`` comes from Gauss-Legendre
+quadrature and the derivatives of ``u(s)`` from ``du/ds = 1 / g``, ``g = |c_u|``:
+
+.. math::
+    u' = 1/g, \\quad u'' = -g_u / g^3, \\quad u''' = -g_{uu} / g^4 + 3 g_u^2 / g^5,
+
+then ``c', c'', c'''`` in ``s`` by the chain rule, at nodes uniform in ``u``. A
+septic Hermite interpolant in ``s`` through those values and derivatives is C^3
+and unit-speed to :data:`SPEED_TOL`; each waypoint interval is split until it is.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.interpolate import make_interp_spline
+
+from pathtrack.arrays import FloatArray
+from pathtrack.exceptions import PathDefinitionError
+from pathtrack.paths._piecewise import hermite_coefficients
+
+#: Target max ``| |c'(s)| - 1 |`` of the Hermite curve, checked inside every piece.
+SPEED_TOL = 1e-12
+_START_PIECES = 8  # Hermite pieces per waypoint interval before refinement
+_MAX_PIECES = 1024
+_GAUSS = np.polynomial.legendre.leggauss(8)
+_MIN_SPEED = 1e-3  # |dc/du| below this (chord-length parameter) is a cusp
+
+
+class ArcLengthFit(NamedTuple):
+    """An arc-length curve through waypoints, as septic Hermite pieces.
+
+    Attributes:
+        s_nodes: Piece boundaries in arc length, shape ``(M,)``, in [m].
+        derivatives: ``c, c', c'', c'''`` at the nodes, shape ``(4, M, d)``.
+        coefficients: Coefficients of ``(s - s_i)^k``, shape ``(M - 1, 8, d)``.
+        s_waypoints: Arc length at each waypoint, shape ``(K,)``, in [m].
+    """
+
+    s_nodes: FloatArray
+    derivatives: FloatArray
+    coefficients: FloatArray
+    s_waypoints: FloatArray
+
+
+def fit_arc_length(waypoints: FloatArray) -> ArcLengthFit:
+    """Return the arc-length curve through ``waypoints`` (shape ``(K, d)``, already checked).
+
+    Raises:
+        PathDefinitionError: If the spline nearly stops (a cusp: the waypoints
+            double back on themselves).
+    """
+    K, d = waypoints.shape
+    chords = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    u_knots = np.concatenate([[0.0], np.cumsum(chords)])
+    natural = [(2, np.zeros(d)), (3, np.zeros(d))]
+    spline = make_interp_spline(u_knots, waypoints, k=5, bc_type=(natural, natural))
+    pieces = np.full(K - 1, _START_PIECES)
+    while True:
+        u = _nodes(u_knots, pieces)
+        s_nodes = _arc_lengths(spline, u)
+        derivs = _arc_length_derivatives(spline, u)  # (4, M, d)
+        h = np.diff(s_nodes)
+        coef = hermite_coefficients(h, derivs[:, :-1], derivs[:, 1:])  # (M-1, 8, d)
+        owner = np.repeat(np.arange(K - 1), pieces)  # waypoint interval of each piece
+        bad = np.zeros(K - 1, dtype=bool)
+        np.logical_or.at(bad, owner, _speed_error(coef, h) > SPEED_TOL)
+        bad &= pieces < _MAX_PIECES
+        if not bad.any():
+            break
+        pieces[bad] *= 2
+    s_waypoints = s_nodes[np.concatenate([[0], np.cumsum(pieces)])]
+    return ArcLengthFit(s_nodes, derivs, coef, s_waypoints)
+
+
+def _arc_length_derivatives(spline, u: FloatArray) -> FloatArray:
+    """Return ``c, dc/ds, d2c/ds2, d3c/ds3`` at the chord parameters ``u``, shape ``(4, M, d)``."""
+    cu, cuu, cuuu = (spline(u, k) for k in (1, 2, 3))
+    g = np.linalg.norm(cu, axis=1)
+    gu = np.sum(cu * cuu, axis=1) / g
+    guu = (np.sum(cuu * cuu, axis=1) + np.sum(cu * cuuu, axis=1) - gu * gu) / g
+    u1 = 1.0 / g
+    u2 = -gu * u1**3
+    u3 = -guu * u1**4 + 3.0 * gu * gu * u1**5
+    u1, u2, u3 = u1[:, None], u2[:, None], u3[:, None]
+    return np.stack(
+        [spline(u), cu * u1, cuu * u1**2 + cu * u2, cuuu * u1**3 + 3.0 * cuu * u1 * u2 + cu * u3]
+    )
+
+
+def _nodes(u_knots: FloatArray, pieces: np.ndarray) -> FloatArray:
+    bounds = zip(u_knots[:-1], u_knots[1:], pieces, strict=True)
+    parts = [np.linspace(a, b, n, endpoint=False) for a, b, n in bounds]
+    return np.concatenate(parts + [u_knots[-1:]])
+
+
+def _arc_lengths(spline, u: FloatArray) -> FloatArray:
+    """Return ``s`` at the chord parameters ``u`` (Gauss-Legendre per interval), shape ``(M,)``."""
+    xg, wg = _GAUSS
+    mid, half = 0.5 * (u[1:] + u[:-1]), 0.5 * np.diff(u)
+    pts = mid[:, None] + half[:, None] * xg  # (M-1, G)
+    speed = np.linalg.norm(spline(pts.ravel(), 1), axis=1).reshape(pts.shape)
+    if speed.min() < _MIN_SPEED:
+        k = int(np.argmin(speed.min(axis=1)))
+        raise PathDefinitionError(
+            f"the interpolating curve nearly stops (|dc/du| = {speed.min():.2g}) at chord "
+            f"parameter {mid[k]:.4g} m: the waypoints double back on themselves"
+        )
+    return np.concatenate([[0.0], np.cumsum(half * (speed @ wg))])
+
+
+def _speed_error(coef: FloatArray, h: FloatArray) -> FloatArray:
+    """Return max | |c'| - 1 | at 3 interior points of each Hermite piece, shape ``(n,)``."""
+    D = coef.shape[1]
+    err = np.zeros(len(h))
+    for frac in (0.25, 0.5, 0.75):
+        tau = frac * h
+        w = np.arange(1, D) * tau[:, None] ** np.arange(D - 1)  # (n, D-1)
+        d1 = np.einsum("nk,nkc->nc", w, coef[:, 1:])
+        err = np.maximum(err, np.abs(np.linalg.norm(d1, axis=1) - 1.0))
+    return err

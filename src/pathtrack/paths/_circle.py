@@ -1,0 +1,98 @@
+"""Shared machinery of the coordinate systems built around a circle in 3-D space.
+
+The circle has centre ``c``, radius ``r0`` and lies in the xy plane of the
+frame ``R`` (its axis is ``R``'s z axis). The path parameter is the polar angle
+measured from ``start_angle``: ``theta = start_angle + sigma s`` with
+``sigma = +1`` (counter-clockwise about the axis) or ``-1`` (clockwise).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from pathtrack.arrays import as_vector, frozen
+from pathtrack.exceptions import PathDefinitionError, PathDomainError
+from pathtrack.paths._angles import TWO_PI
+from pathtrack.paths._so3 import as_rotation
+from pathtrack.paths.base import PathCoordinates
+from pathtrack.robot.spaces import OperationalSpace
+
+
+class CircleCoordinates(PathCoordinates):
+    """Base of :class:`CylindricalCircle` and :class:`SphericalCircle` (POSITION space).
+
+    Args:
+        center: Circle centre, shape ``(3,)``, in [m].
+        radius: Circle radius ``> 0``, in [m].
+        rotation: Frame of the circle, shape ``(3, 3)``: its columns are the
+            circle plane's x and y axes and the circle's axis, in world
+            coordinates. Default identity (a circle parallel to the world xy plane).
+        s_range: ``(s0, sf)`` in [rad]; default one full turn ``(0, 2 pi)``.
+        start_angle: Polar angle (in the circle frame) of ``s = 0``, in [rad].
+        clockwise: Travel clockwise about the axis (``theta = start_angle - s``).
+        min_radius: Points closer to the singular set (the axis or the centre)
+            than this raise :class:`PathDomainError`; in ``(0, radius)``,
+            default ``radius / 10``, in [m].
+
+    Attributes:
+        center: Shape ``(3,)``, read-only.
+        rotation: Shape ``(3, 3)``, read-only.
+        radius, start_angle, min_radius: As given.
+        sigma: ``+1.0`` counter-clockwise, ``-1.0`` clockwise.
+    """
+
+    s_unit = "rad"
+
+    def __init__(
+        self,
+        center: npt.ArrayLike,
+        radius: float,
+        *,
+        rotation: npt.ArrayLike | None = None,
+        s_range: tuple[float, float] = (0.0, TWO_PI),
+        start_angle: float = 0.0,
+        clockwise: bool = False,
+        min_radius: float | None = None,
+    ) -> None:
+        self.space = OperationalSpace.POSITION
+        self.center = frozen(as_vector(center, 3, "circle center"))
+        radius = float(radius)
+        if not (math.isfinite(radius) and radius > 0):
+            raise PathDefinitionError(f"circle radius must be positive and finite, got {radius}")
+        self.radius = radius
+        self.rotation = frozen(np.eye(3) if rotation is None else as_rotation(rotation, "rotation"))
+        s0, sf = (float(v) for v in s_range)
+        if not (math.isfinite(s0) and math.isfinite(sf) and s0 < sf):
+            raise PathDefinitionError(f"s_range must be finite with s0 < sf, got {s_range}")
+        self.s_range = (s0, sf)
+        start_angle = float(start_angle)
+        if not math.isfinite(start_angle):
+            raise PathDefinitionError(f"start_angle must be finite, got {start_angle}")
+        self.start_angle = start_angle
+        self.sigma = -1.0 if clockwise else 1.0
+        min_radius = radius / 10.0 if min_radius is None else float(min_radius)
+        if not 0.0 < min_radius < radius:
+            raise PathDefinitionError(
+                f"min_radius must be in (0, radius = {radius:g}) m, got {min_radius}"
+            )
+        self.min_radius = min_radius
+        self.x_desired = frozen([radius, 0.0])
+
+    # ------------------------------------------------------------------ helpers
+    def _theta(self, s: float) -> float:
+        return self.start_angle + self.sigma * s
+
+    def _to_local(self, y: list[float]) -> list[float]:
+        """Return ``R^T (y - c)`` as three floats."""
+        return ((np.array(y) - self.center) @ self.rotation).tolist()
+
+    def _check_distance(self, dist: float, what: str, s: float | None) -> None:
+        if dist < self.min_radius:
+            raise PathDomainError(
+                f"point at {dist:.4g} m from the circle's {what}: {type(self).__name__} "
+                f"coordinates are singular there (defined at >= {self.min_radius:.4g} m)",
+                s=s,
+            )

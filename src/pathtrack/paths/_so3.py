@@ -1,0 +1,147 @@
+"""SO(3) helpers for the path coordinate systems: rotation checks and the right Jacobian.
+
+The right Jacobian of ``Exp3`` (the one ``pin.Jexp3`` returns) is
+
+.. math::
+    J_r(e) = I - a(\\theta) [e]_\\times + b(\\theta) [e]_\\times^2, \\quad
+    a = \\frac{1 - \\cos\\theta}{\\theta^2}, \\quad
+    b = \\frac{\\theta - \\sin\\theta}{\\theta^3}, \\quad \\theta = |e|,
+
+so that ``Exp3(e + de) = Exp3(e) Exp3(J_r(e) de)`` to first order. Small angles
+use the Taylor series of ``a`` and ``b`` in ``q = theta^2``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from pathtrack.arrays import FloatArray
+from pathtrack.exceptions import PathDefinitionError, ShapeError
+
+#: Largest ``|R^T R - I|`` entry accepted before a rotation is re-orthonormalised.
+ORTHONORMAL_TOL = 1e-6
+
+_SERIES_Q = 0.25  # below theta = 0.5 rad the closed forms lose digits; use the series
+# a(q) = sum (-1)^k q^k / (2k+2)!,  b(q) = sum (-1)^k q^k / (2k+3)!
+_A = [(-1) ** k / math.factorial(2 * k + 2) for k in range(9)]
+_B = [(-1) ** k / math.factorial(2 * k + 3) for k in range(9)]
+_AQ = [(k + 1) * _A[k + 1] for k in range(8)]
+_BQ = [(k + 1) * _B[k + 1] for k in range(8)]
+
+
+def as_rotation(value: npt.ArrayLike, name: str) -> FloatArray:
+    """Return ``value`` as a proper rotation matrix, shape ``(3, 3)``.
+
+    Entries within :data:`ORTHONORMAL_TOL` of an orthonormal matrix are snapped
+    to the nearest rotation (polar decomposition), so that inverse maps built on
+    ``R^T`` are exact.
+
+    Raises:
+        ShapeError: If the shape is not ``(3, 3)`` or an entry is not finite.
+        PathDefinitionError: If the matrix is not orthonormal or is a reflection.
+    """
+    R = np.array(value, dtype=float)
+    if R.shape != (3, 3):
+        raise ShapeError(f"{name} must have shape (3, 3), got shape {R.shape}")
+    if not np.all(np.isfinite(R)):
+        raise ShapeError(f"{name} must be finite, got {R.tolist()}")
+    err = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    if err > ORTHONORMAL_TOL:
+        raise PathDefinitionError(
+            f"{name} must be a rotation matrix (orthonormal columns); got max |R^T R - I| "
+            f"= {err:.3g}, expected <= {ORTHONORMAL_TOL:g}"
+        )
+    det = float(np.linalg.det(R))
+    if det < 0:
+        raise PathDefinitionError(
+            f"{name} must be a proper rotation (det +1), got det {det:.6g} (a reflection)"
+        )
+    U, _, Vt = np.linalg.svd(R)
+    return U @ Vt
+
+
+def _horner(coefficients: list[float], q: float) -> float:
+    out = 0.0
+    for c in reversed(coefficients):
+        out = out * q + c
+    return out
+
+
+def _coefficients(q: float) -> tuple[float, float]:
+    if q < _SERIES_Q:
+        return _horner(_A, q), _horner(_B, q)
+    th = math.sqrt(q)
+    return 2.0 * math.sin(0.5 * th) ** 2 / q, (th - math.sin(th)) / (q * th)
+
+
+def jacobian_coefficients(q: float) -> tuple[float, float, float, float]:
+    """Return ``(a, b, da/dq, db/dq)`` of :math:`J_r` at ``q = theta^2`` [rad^2]."""
+    if q < _SERIES_Q:
+        return _horner(_A, q), _horner(_B, q), _horner(_AQ, q), _horner(_BQ, q)
+    th = math.sqrt(q)
+    sn = math.sin(th)
+    one_minus_cos = 2.0 * math.sin(0.5 * th) ** 2
+    a = one_minus_cos / q
+    b = (th - sn) / (q * th)
+    a_q = (th * sn - 2.0 * one_minus_cos) / (2.0 * q * q)
+    b_q = (th * one_minus_cos - 3.0 * (th - sn)) / (2.0 * q * q * th)
+    return a, b, a_q, b_q
+
+
+def cross(u: list[float], v: list[float]) -> list[float]:
+    """Return ``u x v`` for 3-vectors given as sequences of floats (faster than np.cross)."""
+    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+
+
+def right_jacobian(e: Sequence[float]) -> FloatArray:
+    """Return the right Jacobian :math:`J_r(e) = (1 - b q) I + b e e^T - a [e]_x`, shape ``(3, 3)``.
+
+    Args:
+        e: Rotation vector, shape ``(3,)``, in [rad] (a list of floats is fastest).
+    """
+    e0, e1, e2 = (float(v) for v in e)
+    q = e0 * e0 + e1 * e1 + e2 * e2
+    a, b = _coefficients(q)
+    d = 1.0 - b * q
+    b01, b02, b12 = b * e0 * e1, b * e0 * e2, b * e1 * e2
+    a0, a1, a2 = a * e0, a * e1, a * e2
+    return np.array(
+        [
+            [d + b * e0 * e0, b01 + a2, b02 - a1],
+            [b01 - a2, d + b * e1 * e1, b12 + a0],
+            [b02 + a1, b12 - a0, d + b * e2 * e2],
+        ]
+    )
+
+
+def right_jacobian_rate(e: Sequence[float], ed: Sequence[float]) -> list[float]:
+    """Return ``(d/dt J_r(e)) @ ed`` for ``e`` moving at ``ed``, shape ``(3,)``.
+
+    .. math::
+        \\dot J_r \\dot e = -\\dot a \\, e \\times \\dot e
+        + \\dot b \\, e \\times (e \\times \\dot e)
+        + b \\, \\dot e \\times (e \\times \\dot e),
+        \\qquad \\dot a = 2 a_q \\, e \\cdot \\dot e, \\;
+        \\dot b = 2 b_q \\, e \\cdot \\dot e.
+
+    Args:
+        e: Rotation vector, shape ``(3,)``, in [rad].
+        ed: Its time derivative, shape ``(3,)``, in [rad/s].
+
+    Returns:
+        The product as three floats, in [rad/s^2].
+    """
+    ev = [float(v) for v in e]
+    edv = [float(v) for v in ed]
+    q = ev[0] * ev[0] + ev[1] * ev[1] + ev[2] * ev[2]
+    _, b, a_q, b_q = jacobian_coefficients(q)
+    qd = 2.0 * (ev[0] * edv[0] + ev[1] * edv[1] + ev[2] * edv[2])
+    exed = cross(ev, edv)
+    e_exed = cross(ev, exed)
+    ed_exed = cross(edv, exed)
+    ad, bd = a_q * qd, b_q * qd
+    return [-ad * exed[k] + bd * e_exed[k] + b * ed_exed[k] for k in range(3)]

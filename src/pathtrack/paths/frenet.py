@@ -1,0 +1,321 @@
+"""Frenet-like coordinates around a smooth curve through waypoints, in 2-D or 3-D.
+
+The curve ``c(s)`` interpolates the waypoints and is parameterised by arc
+length ``s`` in [m]; a normal frame ``N(s)`` (``(d, d-1)``) moves along it and
+
+.. math::
+    y = c(s) + N(s) x, \\qquad
+    J_1 = [N, \\; c' + N' x], \\qquad
+    \\dot J_1 \\dot p = 2 N' \\dot x \\dot s + (c'' + N'' x) \\dot s^2.
+
+In 2-D ``N`` is the tangent turned by +90 deg, so ``x`` is the signed lateral
+offset (positive to the left). In 3-D ``N = [n1, n2]`` is a rotation-minimising
+frame (no twist about the tangent; Wang et al. 2008's double reflection), which,
+unlike the Frenet-Serret frame, is well defined on straight stretches and
+through inflection points.
+
+Construction: a quintic interpolating spline over chord length with zero second
+and third derivatives at both ends, re-parameterised by arc length (Gauss-Legendre
+quadrature, derivatives of ``u(s)`` by the chain rule) and stored as a piecewise
+septic Hermite interpolant in ``s`` (C^3; ``|c'| = 1`` to about 1e-12, refined
+per waypoint interval until it is). The 3-D normals are piecewise quintic
+Hermite (C^2) through the double-reflection frames with the rates of the
+rotation-minimising frame, ``n' = -(c'' . n) c'``, so they are orthonormal to the
+tangent up to about 1e-10; :meth:`FrenetCurve.to_path` inverts the forward map
+exactly anyway (Newton on ``det[n1, n2, y - c(s)] = 0``). Beyond its ends the
+curve continues straight along its end tangents, C^3-smoothly (the end
+curvature is zero), up to ``extension``.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from pathtrack.arrays import FloatArray, frozen
+from pathtrack.exceptions import PathDefinitionError, PathDomainError, ShapeError
+from pathtrack.paths._arclength import fit_arc_length
+from pathtrack.paths._checks import as_floats
+from pathtrack.paths._frames import double_reflection, first_normal, rmf_data
+from pathtrack.paths._piecewise import PiecewisePolynomial, hermite_coefficients
+from pathtrack.paths.base import PathCoordinates
+from pathtrack.paths.line import check_extension
+from pathtrack.robot.spaces import OperationalSpace
+
+_MAX_NEWTON = 60
+
+
+def _check_waypoints(waypoints: npt.ArrayLike) -> FloatArray:
+    W = np.array(waypoints, dtype=float)
+    if W.ndim != 2 or W.shape[1] not in (2, 3):
+        raise ShapeError(f"waypoints must have shape (K, 2) or (K, 3), got shape {W.shape}")
+    if W.shape[0] < 2:
+        raise PathDefinitionError(f"a curve needs at least 2 waypoints, got {W.shape[0]}")
+    if not np.all(np.isfinite(W)):
+        k = int(np.argmax(~np.all(np.isfinite(W), axis=1)))
+        raise PathDefinitionError(f"waypoints must be finite, got waypoint {k} = {W[k].tolist()}")
+    chords = np.linalg.norm(np.diff(W, axis=0), axis=1)
+    tiny = 1e-9 * float(np.sum(chords))
+    if not np.all(chords > tiny):
+        k = int(np.argmax(chords <= tiny))
+        raise PathDefinitionError(
+            f"consecutive waypoints {k} and {k + 1} coincide ({W[k].tolist()}, distance "
+            f"{chords[k]:.3g} m); remove the repeated point"
+        )
+    return W
+
+
+class FrenetCurve(PathCoordinates):
+    """Path coordinates around a smooth arc-length curve through waypoints.
+
+    Args:
+        waypoints: Points the curve passes through, in order, shape ``(K, 2)``
+            (PLANAR space) or ``(K, 3)`` (POSITION), ``K >= 2``, in [m].
+            Consecutive waypoints must differ.
+        extension: How far beyond each end the coordinates stay defined (the
+            curve continues straight along its end tangent), in [m];
+            ``s_domain = (-extension, L + extension)``. Default 10 % of ``L``.
+        normal: 3-D only: direction of ``n1`` at ``s = 0``, shape ``(3,)`` (its
+            component along the tangent is removed); default the world axis least
+            aligned with the first tangent.
+
+    Attributes:
+        waypoints: Shape ``(K, d)``, read-only.
+        s_waypoints: Arc length at each waypoint, shape ``(K,)``, in [m], read-only.
+        extension: In [m].
+
+    Example:
+        >>> curve = FrenetCurve([[0.3, 0.0], [0.4, 0.1], [0.5, 0.0], [0.6, -0.1]])
+        >>> p = curve.to_path([0.45, 0.08], s_hint=0.1)   # [lateral offset, arc length]
+    """
+
+    s_unit = "m"
+
+    def __init__(
+        self,
+        waypoints: npt.ArrayLike,
+        *,
+        extension: float | None = None,
+        normal: npt.ArrayLike | None = None,
+    ) -> None:
+        W = _check_waypoints(waypoints)
+        K, d = W.shape
+        if d == 2 and normal is not None:
+            raise PathDefinitionError("normal is only used by 3-D curves; got 2-D waypoints")
+        self.space = OperationalSpace.PLANAR if d == 2 else OperationalSpace.POSITION
+        self.waypoints = frozen(W)
+        fit = fit_arc_length(W)
+        s_nodes, derivs, coef = fit.s_nodes, fit.derivatives, fit.coefficients
+        h = np.diff(s_nodes)
+        L = float(s_nodes[-1])
+        if d == 3:
+            t0 = derivs[1, 0]
+            n1 = double_reflection(derivs[0], derivs[1], first_normal(t0, normal))
+            n2 = np.cross(derivs[1], n1)
+            data = np.concatenate([rmf_data(n1, derivs), rmf_data(n2, derivs)], axis=2)
+            ncoef = hermite_coefficients(h, data[:, :-1], data[:, 1:])  # (M-1, 6, 6)
+            ncoef = np.concatenate([ncoef, np.zeros((len(h), 2, 6))], axis=1)
+            coef = np.concatenate([coef, ncoef], axis=2)  # (M-1, 8, 9): c, n1, n2
+            ends = [np.concatenate([derivs[0, i], n1[i], n2[i]]) for i in (0, -1)]
+        else:
+            ends = [derivs[0, 0], derivs[0, -1]]
+        self._pp = PiecewisePolynomial(s_nodes, coef, max_derivative=3)
+        self._cols = coef.shape[2]
+        tangents = [np.zeros(self._cols), np.zeros(self._cols)]
+        tangents[0][:d], tangents[1][:d] = derivs[1, 0], derivs[1, -1]
+        self._ends = [(0.0, ends[0], tangents[0]), (L, ends[1], tangents[1])]
+
+        self.s_waypoints = frozen(fit.s_waypoints)
+        self.s_range = (0.0, L)
+        self.extension = check_extension(extension, L)
+        self.s_domain = (-self.extension, L + self.extension)
+        self.x_desired = frozen(np.zeros(d - 1))
+        self._length = L
+        self._d = d
+        self._scale = L + float(np.max(np.abs(W)))
+        # Samples for the initial guess of to_path: the nodes plus the extensions.
+        n_ext = 0 if self.extension == 0.0 else 8
+        head = np.linspace(-self.extension, 0.0, n_ext, endpoint=False)
+        tail = L + np.linspace(self.extension, 0.0, n_ext, endpoint=False)[::-1]
+        self._sample_s = np.concatenate([head, s_nodes, tail])
+        self._sample_list = self._sample_s.tolist()
+        self._sample_c = np.concatenate(
+            [derivs[0, 0] + head[:, None] * derivs[1, 0], derivs[0],
+             derivs[0, -1] + (tail[:, None] - L) * derivs[1, -1]]
+        )
+        self._sample_t = np.concatenate(
+            [np.tile(derivs[1, 0], (n_ext, 1)), derivs[1], np.tile(derivs[1, -1], (n_ext, 1))]
+        )
+        mean_spacing = L / (K - 1)
+        self._window = max(min(2.0 * mean_spacing, 0.25 * L), 4.0 * float(np.max(h)))
+
+    # ---------------------------------------------------------------- evaluation
+    def _evaluate(self, s: float, nder: int) -> FloatArray:
+        """Return rows ``0 .. nder`` of ``d^k/ds^k [c, (n1, n2)]``, shape ``(nder + 1, cols)``."""
+        if 0.0 <= s <= self._length:
+            return self._pp.evaluate(s, nder)
+        s_end, value, slope = self._ends[0 if s < 0.0 else 1]
+        out = np.zeros((nder + 1, self._cols))
+        out[0] = value + (s - s_end) * slope
+        if nder:
+            out[1] = slope
+        return out
+
+    def _check(self, p: npt.ArrayLike) -> list[float]:
+        values = as_floats(p, self._d, "path coordinates p")
+        self.check_s(values[-1])
+        return values
+
+    def to_operational(self, p: FloatArray) -> FloatArray:
+        """Return ``y = c(s) + N(s) x``, shape ``(d,)``, in [m]."""
+        values = self._check(p)
+        s = values[-1]
+        if self._d == 2:
+            (cx, cy), (tx, ty) = self._evaluate(s, 1).tolist()
+            x = values[0]
+            return np.array([cx - x * ty, cy + x * tx])
+        weights = np.array([1.0, values[0], values[1]])  # of c, n1, n2
+        return weights @ self._evaluate(s, 0).reshape(3, 3)
+
+    def jacobian(self, p: FloatArray) -> FloatArray:
+        """Return ``J1 = [N, c' + N' x]``, shape ``(d, d)``: columns [-] and [-]."""
+        values = self._check(p)
+        s = values[-1]
+        if self._d == 2:
+            _, (tx, ty), (kx, ky) = self._evaluate(s, 2).tolist()
+            x = values[0]
+            return np.array([[-ty, tx - x * ky], [tx, ty + x * kx]])
+        B = self._evaluate(s, 1).reshape(2, 3, 3)
+        J = np.empty((3, 3))
+        J[:, :2] = B[0, 1:].T
+        J[:, 2] = np.array([1.0, values[0], values[1]]) @ B[1]
+        return J
+
+    def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
+        """Return ``J1dot @ pd = 2 N' xd sd + (c'' + N'' x) sd^2``, shape ``(d,)``, in [m/s^2].
+
+        Args:
+            p: ``[x, s]``, shape ``(d,)``, in [m].
+            pd: ``[xd, sd]``, shape ``(d,)``, in [m/s].
+        """
+        values = self._check(p)
+        rates = as_floats(pd, self._d, "path velocity pd")
+        s, sd = values[-1], rates[-1]
+        sd2 = sd * sd
+        if self._d == 2:
+            _, _, (kx, ky), (jx, jy) = self._evaluate(s, 3).tolist()
+            x, a = values[0], 2.0 * rates[0] * sd
+            return np.array([-a * ky + sd2 * (kx - x * jy), a * kx + sd2 * (ky + x * jx)])
+        B = self._evaluate(s, 2)[1:].reshape(6, 3)  # rows c', n1', n2', c'', n1'', n2''
+        a = 2.0 * sd
+        w = np.array([0.0, a * rates[0], a * rates[1], sd2, sd2 * values[0], sd2 * values[1]])
+        return w @ B
+
+    # ------------------------------------------------------------------ inverse
+    def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
+        """Return ``p = [x, s]`` (in [m]) of ``y``, on the branch nearest to ``s_hint``.
+
+        The initial guess is the nearest sample of the curve within a window of
+        about two waypoint spacings around ``s_hint`` (the window follows the
+        distance downhill when its minimum lies on the window's edge), or over
+        the whole curve without a hint; a safeguarded Newton iteration then
+        solves ``y - c(s) in span N(s)``, and ``x`` follows from ``y - c = N x``.
+        """
+        y_list = as_floats(y, self._d, "operational point y")
+        y = np.array(y_list)
+        j = self._nearest_sample(y, s_hint)
+        s = self._project(y, y_list, j)
+        self.check_s(s)
+        return self._offsets(y_list, s)
+
+    def _nearest_sample(self, y: FloatArray, s_hint: float | None) -> int:
+        pts = self._sample_c
+        if s_hint is None:
+            diff = pts - y
+            return int(np.argmin(np.einsum("ij,ij->i", diff, diff)))
+        S, M, w = self._sample_list, len(self._sample_list), self._window
+        center = min(max(float(s_hint), S[0]), S[-1])
+        j = 0
+        for _ in range(M):
+            lo = min(bisect.bisect_left(S, center - w), M - 3)
+            hi = max(bisect.bisect_right(S, center + w), lo + 3)
+            diff = pts[lo:hi] - y
+            j = lo + int(np.einsum("ij,ij->i", diff, diff).argmin())
+            if (j == lo and lo > 0) or (j == hi - 1 and hi < M):
+                center = S[j]  # the distance still falls beyond the window: follow it
+                continue
+            break
+        return j
+
+    def _project(self, y: FloatArray, y_list: list[float], j: int) -> float:
+        """Solve ``g(s) = 0`` near sample ``j``.
+
+        ``g = c' . (y - c)`` in 2-D and ``det[n1, n2, y - c]`` in 3-D: both vanish
+        exactly when ``y - c(s)`` lies in the span of the normals.
+        """
+        S = self._sample_list
+        far = 10.0 * self._scale
+        lo = S[j - 1] if j > 0 else S[0] - far
+        hi = S[j + 1] if j + 1 < len(S) else S[-1] + far
+        s = S[j] + float(self._sample_t[j] @ (y - self._sample_c[j]))
+        s = min(max(s, lo), hi)
+        tol = 1e-13 * self._scale
+        g = math.inf
+        for _ in range(_MAX_NEWTON):
+            g, dg = self._residual(s, y_list)
+            if g == 0.0:
+                return s
+            if g > 0.0:
+                lo = s
+            else:
+                hi = s
+            step = -g / dg if dg < 0.0 else math.inf
+            if abs(step) <= tol:
+                return s + step
+            if hi - lo <= tol:
+                return s
+            s = s + step if lo < s + step < hi else 0.5 * (lo + hi)
+        if abs(g) <= 1e-9 * self._scale:
+            return s
+        raise PathDomainError(
+            f"cannot project y = {y_list} onto the curve near s = {s:.6g} m (residual "
+            f"{g:.3g} m): the point is too far from the path for these coordinates",
+            s=s,
+        )
+
+    def _residual(self, s: float, y: list[float]) -> tuple[float, float]:
+        if self._d == 2:
+            (cx, cy), (tx, ty), (kx, ky) = self._evaluate(s, 2).tolist()
+            dx, dy = y[0] - cx, y[1] - cy
+            return tx * dx + ty * dy, kx * dx + ky * dy - tx * tx - ty * ty
+        v, r = self._evaluate(s, 1).tolist()
+        d0, d1, d2 = y[0] - v[0], y[1] - v[1], y[2] - v[2]
+        a0, a1, a2, b0, b1, b2 = v[3:9]
+        t0, t1, t2, p0, p1, p2, q0, q1, q2 = r  # c', n1', n2'
+        # g = (n1 x n2) . d  and  g' = (n1' x n2 + n1 x n2') . d - (n1 x n2) . c'
+        k0, k1, k2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        m0 = p1 * b2 - p2 * b1 + a1 * q2 - a2 * q1
+        m1 = p2 * b0 - p0 * b2 + a2 * q0 - a0 * q2
+        m2 = p0 * b1 - p1 * b0 + a0 * q1 - a1 * q0
+        g = k0 * d0 + k1 * d1 + k2 * d2
+        return g, m0 * d0 + m1 * d1 + m2 * d2 - (k0 * t0 + k1 * t1 + k2 * t2)
+
+    def _offsets(self, y: list[float], s: float) -> FloatArray:
+        """Return ``[x, s]`` with ``y - c(s) = N(s) x`` (exact when ``y - c`` lies in span N)."""
+        if self._d == 2:
+            (cx, cy), (tx, ty) = self._evaluate(s, 1).tolist()
+            x = (tx * (y[1] - cy) - ty * (y[0] - cx)) / (tx * tx + ty * ty)
+            return np.array([x, s])
+        v = self._evaluate(s, 0)[0].tolist()
+        d = [y[0] - v[0], y[1] - v[1], y[2] - v[2]]
+        a, b = v[3:6], v[6:9]
+        aa = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+        bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
+        ab = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+        ra = a[0] * d[0] + a[1] * d[1] + a[2] * d[2]
+        rb = b[0] * d[0] + b[1] * d[1] + b[2] * d[2]
+        det = aa * bb - ab * ab
+        return np.array([(bb * ra - ab * rb) / det, (aa * rb - ab * ra) / det, s])

@@ -1,0 +1,328 @@
+"""The minimum-time planner along a path (Section III) for any square arm.
+
+Pipeline: grid on ``s`` -> the arm along the path (inverse kinematics, exact
+``q'`` and ``q''``, :mod:`pathtrack.dynamics.joint_path`) -> per-joint torque
+constraints of eq (13) on ``(sdd, sd^2)`` at every node -> the robot-free
+solver of :mod:`pathtrack.planning.topp` -> a :class:`PathProfile`.
+
+On the path (``xd = xdd = 0``) the torque is
+
+.. math::
+    \\tau = a(s) \\ddot s + b(s) \\dot s^2 + c(s), \\quad
+    a = M q', \\quad b = M q'' + C(q, q') q', \\quad c = g,
+
+so ``a = rnea(q, 0, q') - g`` and ``b = rnea(q, q', q'') - g``.
+
+**Torque limits between the nodes.** The solver enforces the limits at both
+ends of every segment (with the segment's constant ``sdd``). Inside a segment
+the torque ``f(s) = a(s) u + b(s) x(s) + c(s)`` leaves its chord by at most
+``h^2 / 8 max |f''|``, ``f'' = a'' u + b'' x + 4 b' u + c''``. The planner
+estimates ``f''`` from the node values of the first solution, tightens the
+limits at every node by twice that bound and solves once more, so that the
+trajectory resampled in time keeps every torque within its limit (checked at
+1 kHz by :func:`resample_torques`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Mapping
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from pathtrack.arrays import FloatArray
+from pathtrack.dynamics.joint_path import IKSettings, JointPath, compute_joint_path, solve_ik
+from pathtrack.dynamics.path_dynamics import PathDynamics
+from pathtrack.exceptions import InfeasiblePathError, LimitsError, PathtrackWarning
+from pathtrack.planning.constraints import PathInequalities
+from pathtrack.planning.profile import PathProfile
+from pathtrack.planning.topp import solve_topp
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Plan:
+    """A planned nominal trajectory along the path.
+
+    Attributes:
+        profile: ``sd_n(s)``, ``sdd_n(s)``, the time law and the controllable boundary.
+        joint_path: The arm along the path at the grid nodes.
+        inequalities: The constraints the profile satisfies at the nodes.
+        timings: Wall-clock seconds of each stage (``joint_path``,
+            ``constraints``, ``solve``, ``planning`` = constraints + solve(s)).
+    """
+
+    profile: PathProfile
+    joint_path: JointPath
+    inequalities: PathInequalities
+    timings: Mapping[str, float]
+
+    @property
+    def duration(self) -> float:
+        """Duration of the nominal trajectory, in [s]."""
+        return self.profile.duration
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerSettings:
+    """Settings of :class:`MinTimePlanner`.
+
+    Attributes:
+        grid_points: Number N of grid segments (N + 1 nodes, uniform in s).
+        torque_scale: Plan with this fraction of the torque limits, in (0, 1].
+        velocity_limits: Also keep ``|qd_k|`` within the URDF's velocity limits.
+        acceleration_limits: Optional ``|qdd_k|`` limits, shape ``(nv,)``, in [rad/s^2].
+        interior_margin: Tighten the node limits by the estimated torque bulge
+            inside the segments (see the module docstring); True by default.
+    """
+
+    grid_points: int = 1000
+    torque_scale: float = 1.0
+    velocity_limits: bool = False
+    acceleration_limits: tuple[float, ...] | None = None
+    interior_margin: bool = True
+
+    def __post_init__(self) -> None:
+        if self.grid_points < 2:
+            raise ValueError(f"grid_points must be >= 2, got {self.grid_points}")
+        if not 0 < self.torque_scale <= 1:
+            raise LimitsError(f"torque_scale must be in (0, 1], got {self.torque_scale}")
+
+
+class MinTimePlanner:
+    """Plan the minimum-time motion along a path under torque limits.
+
+    Args:
+        dynamics: Robot and path coordinates (square arm).
+        settings: Planner settings.
+        ik: Inverse kinematics settings.
+    """
+
+    def __init__(
+        self,
+        dynamics: PathDynamics,
+        settings: PlannerSettings | None = None,
+        ik: IKSettings | None = None,
+    ) -> None:
+        self.dynamics = dynamics
+        self.settings = settings if settings is not None else PlannerSettings()
+        self.ik = ik if ik is not None else IKSettings()
+        if self.dynamics.robot.friction.any():
+            import warnings
+
+            warnings.warn(
+                "the robot model has viscous friction; the planner leaves it out (its "
+                "torque is linear in sd, not in sd^2) and the controller compensates it",
+                PathtrackWarning,
+                stacklevel=2,
+            )
+
+    def grid(self) -> FloatArray:
+        """Return the grid nodes, shape ``(N+1,)``."""
+        s0, sf = self.dynamics.coords.s_range
+        return np.linspace(s0, sf, self.settings.grid_points + 1)
+
+    def plan(
+        self, q_start: npt.ArrayLike, *, sd_start: float = 0.0, sd_end: float = 0.0
+    ) -> Plan:
+        """Plan from rest to rest (or between the given path velocities).
+
+        Args:
+            q_start: Seed configuration for the inverse kinematics at ``s0``
+                (its branch is kept along the path), shape ``(nq,)``.
+            sd_start: Path velocity at ``s0``, in the path's unit per second.
+            sd_end: Path velocity at ``sf``.
+
+        Raises:
+            KinematicsError: The path leaves the workspace or crosses a singularity.
+            InfeasiblePathError: No motion satisfies the limits; names s and the joint.
+        """
+        start = time.perf_counter()
+        joint_path = compute_joint_path(self.dynamics, self.grid(), q_start, self.ik)
+        elapsed = time.perf_counter() - start
+        plan = self.plan_joint_path(joint_path, sd_start=sd_start, sd_end=sd_end)
+        timings = dict(plan.timings)
+        timings["joint_path"] = elapsed
+        timings["total"] = elapsed + timings["planning"]
+        return dataclasses.replace(plan, timings=timings)
+
+    def plan_joint_path(
+        self, joint_path: JointPath, *, sd_start: float = 0.0, sd_end: float = 0.0
+    ) -> Plan:
+        """Plan on a given joint path (its grid is the planner's grid)."""
+        robot = self.dynamics.robot
+        settings = self.settings
+        t0 = time.perf_counter()
+        a, b, c = torque_coefficients(self.dynamics, joint_path)
+        scale = settings.torque_scale
+        names = tuple(robot.joint_names[: robot.nv]) if len(robot.joint_names) == robot.nv else None
+        torque = PathInequalities.from_affine(a, b, c, robot.tau_min * scale,
+                                              robot.tau_max * scale, names=names)
+        extra = self._kinematic_rows(joint_path, names)
+        inequalities = torque if extra is None else torque.stack(extra)
+        x_max = self._velocity_curve(joint_path)
+        t1 = time.perf_counter()
+        profile = solve_topp(joint_path.s, inequalities, x_max=x_max,
+                             sd_start=sd_start, sd_end=sd_end)
+        if settings.interior_margin:
+            margin = interior_margin(joint_path.s, a, b, c, profile.u, profile.x)
+            tightened = dataclasses.replace(
+                torque,
+                lower=torque.lower + margin,
+                upper=torque.upper - margin,
+            )
+            if np.any(tightened.lower > tightened.upper):
+                raise InfeasiblePathError(
+                    "the torque limits leave no room for the curvature of the torque "
+                    "between the grid nodes; use more grid points"
+                )
+            inequalities = tightened if extra is None else tightened.stack(extra)
+            profile = solve_topp(joint_path.s, inequalities, x_max=x_max,
+                                 sd_start=sd_start, sd_end=sd_end)
+        t2 = time.perf_counter()
+        timings = {"constraints": t1 - t0, "solve": t2 - t1, "planning": t2 - t0}
+        return Plan(profile=profile, joint_path=joint_path, inequalities=inequalities,
+                    timings=timings)
+
+    def _kinematic_rows(
+        self, joint_path: JointPath, names: tuple[str, ...] | None
+    ) -> PathInequalities | None:
+        limits = self.settings.acceleration_limits
+        if limits is None:
+            return None
+        amax = np.asarray(limits, dtype=float)
+        if amax.shape != (self.dynamics.robot.nv,) or np.any(amax <= 0):
+            raise LimitsError(f"acceleration_limits must be positive with shape "
+                              f"({self.dynamics.robot.nv},), got {amax}")
+        acc_names = None if names is None else tuple(f"{n} acceleration" for n in names)
+        return PathInequalities(coef_u=joint_path.dq, coef_x=joint_path.ddq,
+                                lower=np.broadcast_to(-amax, joint_path.dq.shape),
+                                upper=np.broadcast_to(amax, joint_path.dq.shape),
+                                names=acc_names)
+
+    def _velocity_curve(self, joint_path: JointPath) -> FloatArray | None:
+        if not self.settings.velocity_limits:
+            return None
+        vmax = np.asarray(self.dynamics.robot.model.velocityLimit, dtype=float)
+        with np.errstate(divide="ignore"):
+            ratio = (vmax[None, :] / np.abs(joint_path.dq)) ** 2  # (N+1, nv)
+        return np.min(ratio, axis=1)
+
+
+def torque_coefficients(
+    dynamics: PathDynamics, joint_path: JointPath
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return ``a = M q'``, ``b = M q'' + C(q, q') q'`` and ``c = g`` at every node.
+
+    Each has shape ``(N+1, nv)``, in [N m] per unit of ``sdd``, ``sd^2`` and 1.
+    Viscous friction of the model is left out (it is linear in ``sd``).
+    """
+    robot = dynamics.robot
+    model, data = robot.model, robot.data
+    n, nv = joint_path.dq.shape
+    a = np.empty((n, nv))
+    b = np.empty((n, nv))
+    c = np.empty((n, nv))
+    zero = np.zeros(nv)
+    rnea, gravity = pin.rnea, pin.computeGeneralizedGravity
+    for i in range(n):
+        q, dq = joint_path.q[i], joint_path.dq[i]
+        g = gravity(model, data, q)
+        c[i] = g
+        a[i] = rnea(model, data, q, zero, dq) - g
+        b[i] = rnea(model, data, q, dq, joint_path.ddq[i]) - g
+    return a, b, c
+
+
+def interior_margin(
+    s: FloatArray, a: FloatArray, b: FloatArray, c: FloatArray, u: FloatArray, x: FloatArray
+) -> FloatArray:
+    """Return, per node and joint, twice the bound of the torque's bulge between nodes.
+
+    Args:
+        s: Grid, shape ``(N+1,)``.
+        a, b, c: Torque coefficients, each ``(N+1, nv)``.
+        u: Path acceleration per segment, ``(N,)``.
+        x: Squared path velocity at the nodes, ``(N+1,)``.
+
+    Returns:
+        Margins, shape ``(N+1, nv)``, in [N m]: at each node the larger of the
+        bounds of its two segments.
+    """
+    h = np.diff(s)  # (N,)
+
+    def second(f: FloatArray) -> FloatArray:  # |f''| at the nodes, (N+1, nv)
+        d = np.diff(f, axis=0) / h[:, None]  # (N, nv)
+        dd = np.zeros_like(f)
+        dd[1:-1] = np.abs(np.diff(d, axis=0)) / (0.5 * (h[1:] + h[:-1]))[:, None]
+        dd[0], dd[-1] = dd[1], dd[-2]
+        return dd
+
+    def first(f: FloatArray) -> FloatArray:  # |f'| on the segments, (N, nv)
+        return np.abs(np.diff(f, axis=0)) / h[:, None]
+
+    a2, b2, c2 = second(a), second(b), second(c)
+    seg = lambda f: np.maximum(f[:-1], f[1:])  # noqa: E731 - node values -> segment bound
+    x_seg = np.maximum(x[:-1], x[1:])[:, None]
+    u_seg = np.abs(u)[:, None]
+    bulge = seg(a2) * u_seg + seg(b2) * x_seg + 4.0 * first(b) * u_seg + seg(c2)  # (N, nv)
+    bound = 2.0 * (h[:, None] ** 2 / 8.0) * bulge
+    margin = np.zeros_like(a)
+    margin[:-1] = bound
+    margin[1:] = np.maximum(margin[1:], bound)
+    return margin
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TorqueSamples:
+    """The nominal trajectory resampled in time, with its inverse dynamics.
+
+    Attributes:
+        t: Times, shape ``(K,)``, in [s].
+        s: Path parameter, ``(K,)``.
+        sd: Path velocity, ``(K,)``.
+        sdd: Path acceleration, ``(K,)``.
+        q: Configurations, ``(K, nq)``.
+        tau: Inverse dynamics (Pinocchio's rnea), ``(K, nv)``, in [N m].
+        peak_ratio: ``max |tau_k| / limit_k`` over samples and joints (the
+            limit on the side of the torque's sign).
+    """
+
+    t: FloatArray
+    s: FloatArray
+    sd: FloatArray
+    sdd: FloatArray
+    q: FloatArray
+    tau: FloatArray
+    peak_ratio: float
+
+
+def resample_torques(
+    plan: Plan, dynamics: PathDynamics, rate_hz: float = 1000.0
+) -> TorqueSamples:
+    """Resample the nominal trajectory in time and compute its torques exactly.
+
+    At every sample the configuration comes from inverse kinematics at
+    ``s(t)`` (seeded by the joint path's interpolation), ``q'`` and ``q''``
+    from the path kinematics, and the torque from ``pin.rnea(q, q' sd,
+    q' sdd + q'' sd^2)``, with ``sdd`` the constant acceleration of the segment.
+    """
+    robot = dynamics.robot
+    samples = plan.profile.sample(rate_hz)
+    k = samples.t.size
+    Q = np.empty((k, robot.nq))
+    tau = np.empty((k, robot.nv))
+    for i in range(k):
+        s = float(samples.s[i])
+        q_guess, _, _ = plan.joint_path.evaluate(s, robot)
+        q = solve_ik(dynamics, s, q_guess)
+        dq, ddq = dynamics.joint_derivatives(q, s)
+        sd, sdd = float(samples.sd[i]), float(samples.sdd[i])
+        Q[i] = q
+        tau[i] = pin.rnea(robot.model, robot.data, q, dq * sd, dq * sdd + ddq * sd * sd)
+    limits = np.where(tau >= 0, robot.tau_max, -robot.tau_min)
+    peak = float(np.max(np.abs(tau) / limits)) if k else 0.0
+    return TorqueSamples(t=samples.t, s=samples.s, sd=samples.sd, sdd=samples.sdd, q=Q,
+                         tau=tau, peak_ratio=peak)
