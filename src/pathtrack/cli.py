@@ -1,10 +1,20 @@
-"""The ``pathtrack`` command: a thin argparse layer over the library."""
+"""The ``pathtrack`` command: a thin argparse layer over the library.
+
+Sub-commands: ``info`` (a robot's summary), ``plan`` (minimum-time plan of an
+experiment file), ``demo`` (the paper's Section V), ``track`` (any experiment
+file in closed loop).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+import time
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 from pathtrack.exceptions import PathtrackError
 
@@ -20,6 +30,180 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plan(experiment: Any, grid_points: int | None = None) -> tuple[Any, Any]:
+    from pathtrack.dynamics import PathDynamics
+    from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    settings = PlannerSettings(
+        grid_points=grid_points or experiment.planner.grid_points,
+        torque_scale=experiment.planner.torque_scale,
+    )
+    plan = MinTimePlanner(dynamics, settings).plan(
+        experiment.q_start, sd_start=experiment.planner.sd_start,
+        sd_end=experiment.planner.sd_end)
+    return dynamics, plan
+
+
+def _write_json(path: str | Path, payload: dict[str, Any]) -> None:
+    """Write JSON atomically (a temporary file renamed), so nothing saved is half-written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_clean(payload), indent=2) + "\n")
+    tmp.replace(path)
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from pathtrack.experiment import load_experiment
+    from pathtrack.planning.planner import resample_torques
+
+    experiment = load_experiment(args.file)
+    start = time.perf_counter()
+    dynamics, plan = _plan(experiment, args.grid_points)
+    runtime = time.perf_counter() - start
+    samples = resample_torques(plan, dynamics, rate_hz=1000.0)
+    payload = {
+        "experiment": experiment.name,
+        "duration_s": plan.duration,
+        "grid_points": plan.profile.n_segments,
+        "runtime_s": runtime,
+        "runtime_breakdown_s": dict(plan.timings),
+        "peak_torque_ratio": samples.peak_ratio,
+        **experiment.describe(),
+    }
+    ik_ms, planning_ms = plan.timings["joint_path"] * 1e3, plan.timings["planning"] * 1e3
+    print(f"{experiment.name}: minimum time {plan.duration:.4f} s on {payload['grid_points']} "
+          f"grid segments, planned in {runtime * 1e3:.1f} ms (IK {ik_ms:.1f} ms, planning "
+          f"{planning_ms:.1f} ms); peak |tau|/limit at 1 kHz {samples.peak_ratio:.6f}")
+    if args.json:
+        _write_json(args.json, payload)
+        print(f"wrote {args.json}")
+    if args.save:
+        plan.profile.save(args.save)
+        print(f"wrote {args.save}")
+    if args.plots:
+        from pathtrack.figures import plan_figures
+
+        for path in plan_figures(plan, dynamics, samples, args.plots):
+            print(f"wrote {path}")
+    return 0
+
+
+_TABLE_HEADER = (f"{'case':<14} {'controller':<13} {'Kp':>8} {'max mm':>9} {'rms mm':>8} "
+                 f"{'after 0.1s':>10} {'time s':>7} {'done':>5} {'sat':>5} {'peak':>7}")
+
+
+def _row(result: Any, dynamics: Any) -> str:
+    from pathtrack.metrics import max_path_error_after
+
+    s = result.summary
+    after = max_path_error_after(result.rollout, dynamics.robot, dynamics.coords, t0=0.1)
+    kp = float(max(result.spec.gains.as_dict()["kp"])) if isinstance(
+        result.spec.gains.as_dict()["kp"], list) else float(result.spec.gains.kp)
+    return (f"{result.spec.case:<14} {result.spec.controller.value:<13} {kp:>8.0f} "
+            f"{s.max_path_error_mm:>9.3f} {s.rms_path_error_mm:>8.3f} {after:>10.3f} "
+            f"{s.completion_time_s:>7.3f} {'yes' if s.finished else 'no':>5} "
+            f"{s.saturated_fraction:>5.2f} {s.peak_torque_ratio:>7.4f}")
+
+
+def _run_all(specs: Sequence[Any], dynamics: Any, plan: Any, quiet: bool) -> list[Any]:
+    from pathtrack.runs import run
+
+    results = []
+    for k, spec in enumerate(specs, start=1):
+        label = f"[{k}/{len(specs)}] {spec.case} {spec.controller.value} Kp={spec.gains.kp:g}"
+
+        shown = [-1]
+
+        def progress(fraction: float, label: str = label, shown: list[int] = shown) -> None:
+            tenth = int(fraction * 10)
+            if not quiet and tenth != shown[0]:
+                shown[0] = tenth
+                print(f"\r{label} {tenth * 10:3d} % of t_max", end="", file=sys.stderr,
+                      flush=True)
+
+        results.append(run(spec, dynamics, plan, progress=progress))
+        if not quiet:
+            print(file=sys.stderr)
+    return results
+
+
+def _report(results: Sequence[Any], dynamics: Any, plan: Any, args: argparse.Namespace,
+            name: str) -> None:
+    print(_TABLE_HEADER)
+    for result in results:
+        print(_row(result, dynamics))
+    if args.json:
+        from pathtrack.metrics import max_path_error_after
+
+        runs_out = []
+        for result in results:
+            entry = result.to_dict()
+            entry["max_path_error_after_0_1s_mm"] = max_path_error_after(
+                result.rollout, dynamics.robot, dynamics.coords, t0=0.1)
+            runs_out.append(entry)
+        _write_json(args.json, {"experiment": name,
+                                "plan": {"duration_s": plan.duration,
+                                         "grid_points": plan.profile.n_segments},
+                                "runs": runs_out})
+        print(f"wrote {args.json}")
+    if args.save_runs:
+        out = Path(args.save_runs)
+        out.mkdir(parents=True, exist_ok=True)
+        for result in results:
+            kp = f"{float(result.spec.gains.kp):g}"
+            path = out / f"{result.spec.case}_{result.spec.controller.value}_kp{kp}.npz"
+            result.rollout.save(path)
+        plan.profile.save(out / "plan_profile.npz")
+        print(f"wrote {len(results)} runs to {out}")
+    if args.plots:
+        from pathtrack.figures import run_figures
+
+        for path in run_figures(results, dynamics, plan, args.plots):
+            print(f"wrote {path}")
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from pathtrack.experiment import load_experiment
+    from pathtrack.runs import ControllerKind, paper_runs
+
+    experiment = load_experiment("paper")
+    dynamics, plan = _plan(experiment)
+    print(f"paper's case: planar2, circle r = 0.1 m at (0.4, 0) m, limits +-2 / +-1 N m; "
+          f"minimum time {plan.duration:.4f} s")
+    controllers = tuple(ControllerKind(c) for c in args.controllers)
+    specs = paper_runs(controllers=controllers)
+    if args.case:
+        specs = [s for s in specs if s.case in args.case]
+    results = _run_all(specs, dynamics, plan, args.quiet)
+    _report(results, dynamics, plan, args, "paper")
+    return 0
+
+
+def _cmd_track(args: argparse.Namespace) -> int:
+    from pathtrack.experiment import load_experiment
+    from pathtrack.runs import specs_from_tables
+
+    experiment = load_experiment(args.file)
+    dynamics, plan = _plan(experiment)
+    print(f"{experiment.name}: minimum time {plan.duration:.4f} s")
+    specs = specs_from_tables(experiment.tables, experiment.robot.nv)
+    results = _run_all(specs, dynamics, plan, args.quiet)
+    _report(results, dynamics, plan, args, experiment.name)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``pathtrack`` command."""
     parser = argparse.ArgumentParser(
@@ -27,10 +211,36 @@ def build_parser() -> argparse.ArgumentParser:
         description="Minimum-time planning and torque-saturation-aware path tracking.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
+
     info = sub.add_parser("info", help="load a robot (name or URDF path) and print its summary")
     info.add_argument("robot", nargs="?", help="robot name or URDF path; none lists the names")
     info.add_argument("--tool-frame", default=None, help="tool frame (default: the robot's)")
     info.set_defaults(func=_cmd_info)
+
+    plan = sub.add_parser("plan", help="plan the minimum-time motion of an experiment file")
+    plan.add_argument("file", help="experiment TOML file, or a shipped name (paper, planar3, ur5)")
+    plan.add_argument("--json", help="write duration, runtime, peak torque ratio here")
+    plan.add_argument("--save", help="save the profile (NPZ)")
+    plan.add_argument("--plots", help="write the paper's Figs. 3-4 as PNG into this folder")
+    plan.add_argument("--grid-points", type=int, default=None, help="override N")
+    plan.set_defaults(func=_cmd_plan)
+
+    for name, helptext in (("demo", "run the paper's Section V experiments on planar2"),
+                           ("track", "run an experiment file in closed loop")):
+        cmd = sub.add_parser(name, help=helptext)
+        if name == "track":
+            cmd.add_argument("file", help="experiment TOML file or shipped name")
+        else:
+            cmd.add_argument("--case", action="append",
+                             choices=["friction", "initial_error", "nominal"],
+                             help="run only this case (repeatable)")
+            cmd.add_argument("--controllers", nargs="+", default=["proposed", "conventional"],
+                             choices=["proposed", "conventional", "time_scaling"])
+        cmd.add_argument("--json", help="write the plan duration and every run's summary here")
+        cmd.add_argument("--plots", help="write the paper's Figs. 7-10 as PNG into this folder")
+        cmd.add_argument("--save-runs", help="save every run (NPZ) into this folder")
+        cmd.add_argument("--quiet", action="store_true", help="no progress lines")
+        cmd.set_defaults(func=_cmd_demo if name == "demo" else _cmd_track)
     return parser
 
 

@@ -215,3 +215,87 @@ def paper_runs(
         for g in gains
         for kind in controllers
     ]
+
+
+# ------------------------------------------------------------ experiment files
+_CONTROLLER_KEYS = {"kind", "compare", "kp", "kv", "ki", "ks", "speed_law", "solver"}
+_PLANT_KEYS = {"friction_coulomb", "friction_viscous", "paper_friction", "mass_scale",
+               "payload", "torque_noise_std", "substeps"}
+_INITIAL_KEYS = {"x_offset", "sd"}
+_RUN_KEYS = {"dt", "t_max", "seed", "case"}
+
+
+def specs_from_tables(tables: Mapping[str, object], nv: int) -> list[RunSpec]:
+    """Return the runs an experiment file's ``[controller]``, ``[plant]``, ``[initial]``
+    and ``[run]`` tables describe: the ``kind`` controller, then each of ``compare``.
+
+    Raises:
+        ConfigError: On an unknown key or a value of the wrong kind.
+    """
+    from pathtrack.exceptions import ConfigError
+    from pathtrack.sim import JointFriction, TorqueNoise
+
+    def table(name: str, keys: set[str]) -> dict[str, object]:
+        value = dict(tables.get(name, {}) or {})  # type: ignore[call-overload]
+        unknown = set(value) - keys
+        if unknown:
+            raise ConfigError(f"[{name}]: unknown keys {sorted(unknown)}; accepted: {sorted(keys)}")
+        return value
+
+    controller = table("controller", _CONTROLLER_KEYS)
+    plant = table("plant", _PLANT_KEYS)
+    initial = table("initial", _INITIAL_KEYS)
+    run_table = table("run", _RUN_KEYS)
+    try:
+        kinds = [ControllerKind(controller.get("kind", "proposed"))]
+        kinds += [ControllerKind(k) for k in controller.get("compare", [])]  # type: ignore[union-attr]
+        speed_law = SpeedLaw(controller.get("speed_law", "controllable"))
+    except ValueError as exc:
+        raise ConfigError(
+            f"[controller]: {exc}; controllers: {[k.value for k in ControllerKind]}, "
+            f"speed laws: {[law.value for law in SpeedLaw]}"
+        ) from exc
+    defaults = DEFAULT_GAINS
+    gains = TrackingGains(
+        kp=controller.get("kp", defaults.kp),  # type: ignore[arg-type]
+        kv=controller.get("kv", defaults.kv),  # type: ignore[arg-type]
+        ki=controller.get("ki", defaults.ki),  # type: ignore[arg-type]
+        ks=float(controller.get("ks", defaults.ks)),  # type: ignore[arg-type]
+    )
+    friction = None
+    if plant.get("paper_friction"):
+        friction = PAPER_FRICTION_PLANAR2
+    elif "friction_coulomb" in plant or "friction_viscous" in plant:
+        friction = JointFriction(
+            coulomb=np.asarray(plant.get("friction_coulomb", np.zeros(nv)), dtype=float),
+            viscous=np.asarray(plant.get("friction_viscous", np.zeros(nv)), dtype=float),
+        )
+    noise = None
+    if "torque_noise_std" in plant:
+        noise = TorqueNoise(std=np.asarray(plant["torque_noise_std"], dtype=float))
+    plant_settings = PlantSettings(
+        disturbances=Disturbances(friction=friction, noise=noise),
+        mass_scale=float(plant.get("mass_scale", 1.0)),  # type: ignore[arg-type]
+        payload=float(plant.get("payload", 0.0)),  # type: ignore[arg-type]
+        substeps=int(plant.get("substeps", 4)),  # type: ignore[call-overload]
+    )
+    start = InitialCondition(
+        x_offset=tuple(float(v) for v in initial.get("x_offset", ())),  # type: ignore[union-attr]
+        sd=float(initial.get("sd", 0.0)),  # type: ignore[arg-type]
+    )
+    t_max = run_table.get("t_max")
+    return [
+        RunSpec(
+            case=str(run_table.get("case", "experiment")),
+            controller=kind,
+            gains=gains,
+            plant=plant_settings,
+            initial=start,
+            speed_law=speed_law,
+            solver=str(controller.get("solver", "daqp")),
+            dt=float(run_table.get("dt", 1e-3)),  # type: ignore[arg-type]
+            t_max=None if t_max is None else float(t_max),  # type: ignore[arg-type]
+            seed=int(run_table.get("seed", 0)),  # type: ignore[call-overload]
+        )
+        for kind in kinds
+    ]

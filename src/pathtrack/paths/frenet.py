@@ -48,6 +48,22 @@ from pathtrack.robot.spaces import OperationalSpace
 _MAX_NEWTON = 60
 
 
+def _normal_coefficients(
+    s_nodes: FloatArray, derivs: FloatArray, normal: npt.ArrayLike | None
+) -> FloatArray:
+    """Return quintic Hermite pieces of the rotation-minimising normals ``n1, n2``.
+
+    Returns:
+        Coefficients of ``(s - s_i)^k`` for the columns ``n1, n2``, shape
+        ``(M-1, 8, 6)`` (degree 5, padded with zeros like the septic curve pieces).
+    """
+    n1 = double_reflection(derivs[0], derivs[1], first_normal(derivs[1, 0], normal))
+    n2 = np.cross(derivs[1], n1)
+    data = np.concatenate([rmf_data(n1, derivs), rmf_data(n2, derivs)], axis=2)  # (3, M, 6)
+    coef = hermite_coefficients(np.diff(s_nodes), data[:, :-1], data[:, 1:])  # (M-1, 6, 6)
+    return np.concatenate([coef, np.zeros((len(coef), 2, 6))], axis=1)
+
+
 def _check_waypoints(waypoints: npt.ArrayLike) -> FloatArray:
     W = np.array(waypoints, dtype=float)
     if W.ndim != 2 or W.shape[1] not in (2, 3):
@@ -108,26 +124,16 @@ class FrenetCurve(PathCoordinates):
         self.space = OperationalSpace.PLANAR if d == 2 else OperationalSpace.POSITION
         self.waypoints = frozen(W)
         fit = fit_arc_length(W)
-        s_nodes, derivs, coef = fit.s_nodes, fit.derivatives, fit.coefficients
-        h = np.diff(s_nodes)
+        s_nodes, derivs = fit.s_nodes, fit.derivatives
         L = float(s_nodes[-1])
-        if d == 3:
-            t0 = derivs[1, 0]
-            n1 = double_reflection(derivs[0], derivs[1], first_normal(t0, normal))
-            n2 = np.cross(derivs[1], n1)
-            data = np.concatenate([rmf_data(n1, derivs), rmf_data(n2, derivs)], axis=2)
-            ncoef = hermite_coefficients(h, data[:, :-1], data[:, 1:])  # (M-1, 6, 6)
-            ncoef = np.concatenate([ncoef, np.zeros((len(h), 2, 6))], axis=1)
-            coef = np.concatenate([coef, ncoef], axis=2)  # (M-1, 8, 9): c, n1, n2
-            ends = [np.concatenate([derivs[0, i], n1[i], n2[i]]) for i in (0, -1)]
-        else:
-            ends = [derivs[0, 0], derivs[0, -1]]
+        coef = fit.coefficients  # (M-1, 8, d)
+        if d == 3:  # append the normals n1, n2: (M-1, 8, 9)
+            coef = np.concatenate([coef, _normal_coefficients(s_nodes, derivs, normal)], axis=2)
         self._pp = PiecewisePolynomial(s_nodes, coef, max_derivative=3)
         self._cols = coef.shape[2]
-        tangents = [np.zeros(self._cols), np.zeros(self._cols)]
-        tangents[0][:d], tangents[1][:d] = derivs[1, 0], derivs[1, -1]
-        self._ends = [(0.0, ends[0], tangents[0]), (L, ends[1], tangents[1])]
+        self._ends = [self._end_line(0.0), self._end_line(L)]
 
+        self.waypoints = frozen(W)
         self.s_waypoints = frozen(fit.s_waypoints)
         self.s_range = (0.0, L)
         self.extension = check_extension(extension, L)
@@ -135,22 +141,28 @@ class FrenetCurve(PathCoordinates):
         self.x_desired = frozen(np.zeros(d - 1))
         self._length = L
         self._d = d
-        self._scale = L + float(np.max(np.abs(W)))
+        self._scale = L + float(np.max(np.abs(W)))  # sets the Newton tolerance
         # Samples for the initial guess of to_path: the nodes plus the extensions.
         n_ext = 0 if self.extension == 0.0 else 8
         head = np.linspace(-self.extension, 0.0, n_ext, endpoint=False)
         tail = L + np.linspace(self.extension, 0.0, n_ext, endpoint=False)[::-1]
-        self._sample_s = np.concatenate([head, s_nodes, tail])
-        self._sample_list = self._sample_s.tolist()
+        t0, tf = derivs[1, 0], derivs[1, -1]
+        self._sample_list = np.concatenate([head, s_nodes, tail]).tolist()
         self._sample_c = np.concatenate(
-            [derivs[0, 0] + head[:, None] * derivs[1, 0], derivs[0],
-             derivs[0, -1] + (tail[:, None] - L) * derivs[1, -1]]
+            [derivs[0, 0] + head[:, None] * t0, derivs[0], derivs[0, -1] + (tail[:, None] - L) * tf]
         )
         self._sample_t = np.concatenate(
-            [np.tile(derivs[1, 0], (n_ext, 1)), derivs[1], np.tile(derivs[1, -1], (n_ext, 1))]
+            [np.tile(t0, (n_ext, 1)), derivs[1], np.tile(tf, (n_ext, 1))]
         )
-        mean_spacing = L / (K - 1)
-        self._window = max(min(2.0 * mean_spacing, 0.25 * L), 4.0 * float(np.max(h)))
+        spacing = L / (K - 1)
+        self._window = max(min(2.0 * spacing, 0.25 * L), 4.0 * float(np.max(np.diff(s_nodes))))
+
+    def _end_line(self, s_end: float) -> tuple[float, FloatArray, FloatArray]:
+        """Return ``(s_end, row, slope)``: the straight continuation beyond an end."""
+        value, rate = self._pp.evaluate(s_end, 1)
+        slope = np.zeros(self._cols)
+        slope[: self.space.dim] = rate[: self.space.dim]  # c' = t; the normals stay fixed
+        return s_end, value, slope
 
     # ---------------------------------------------------------------- evaluation
     def _evaluate(self, s: float, nder: int) -> FloatArray:

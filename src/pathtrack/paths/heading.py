@@ -45,6 +45,7 @@ class HeadingCoordinates(PathCoordinates):
         s_keys, angles: The heading keys, shape ``(K,)`` (one key for a constant heading).
 
     Example:
+        >>> from pathtrack.paths import PolarCircle
         >>> tool = HeadingCoordinates(PolarCircle([0.4, 0.0], 0.1), ([0.0, 6.28], [0.0, 1.0]))
         >>> y = tool.path_point(1.0)     # [x, y, phi]
     """

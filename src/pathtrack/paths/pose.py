@@ -144,6 +144,7 @@ class PoseCoordinates(PathCoordinates):
             :class:`ConstantOrientation` or :class:`KeyOrientations`.
 
     Example:
+        >>> from pathtrack.paths import CylindricalCircle
         >>> pose = PoseCoordinates(CylindricalCircle([0.4, 0.0, 0.3], 0.1),
         ...                        ConstantOrientation(np.eye(3)))
         >>> y = pose.path_point(1.0)        # XYZQUAT, shape (7,)

@@ -1,0 +1,62 @@
+"""The ``pathtrack`` command end to end: plan, demo, track, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pathtrack.cli import main
+
+
+def test_plan_writes_the_papers_duration_and_a_torque_check(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    plots = tmp_path / "plots"
+    assert main(["plan", "paper", "--json", str(out), "--plots", str(plots)]) == 0
+    data = json.loads(out.read_text())
+    assert data["duration_s"] == pytest.approx(0.7588, abs=5e-4)
+    assert data["grid_points"] == 1000
+    assert data["peak_torque_ratio"] <= 1 + 1e-6
+    assert data["peak_torque_ratio"] > 0.999  # the minimum-time plan saturates
+    assert data["robot"]["name"] == "planar2"
+    assert data["path"]["type"] == "polar"
+    for name in ("fig3_path.png", "fig4a_path_velocity.png", "fig4bc_torques.png"):
+        png = plots / name
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_demo_runs_the_nominal_case_and_writes_the_summaries(tmp_path, capsys):
+    out = tmp_path / "demo.json"
+    runs_dir = tmp_path / "runs"
+    assert main(["demo", "--case", "nominal", "--json", str(out), "--save-runs",
+                 str(runs_dir), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "nominal" in printed and "conventional" in printed
+    data = json.loads(out.read_text())
+    assert data["plan"]["duration_s"] == pytest.approx(0.7588, abs=5e-4)
+    assert len(data["runs"]) == 4
+    by_key = {(r["controller"], r["gains"]["kp"]): r for r in data["runs"]}
+    proposed = by_key[("proposed", 10000.0)]
+    assert proposed["max_path_error_mm"] < 0.5 and proposed["finished"]
+    assert by_key[("conventional", 10000.0)]["max_path_error_mm"] > 10
+    for key in ("rms_path_error_mm", "completion_time_s", "saturated_fraction",
+                "peak_torque_ratio"):
+        assert key in proposed
+    from pathtrack.sim import Rollout
+
+    saved = Rollout.load(runs_dir / "nominal_proposed_kp10000.npz")
+    assert saved.finished and np.all(np.isfinite(saved.q))
+
+
+def test_bad_experiment_file_is_a_clear_error_not_a_traceback(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robot]\nname = 'planar2'\n[path]\ntype = 'polar'\ncenter = [0.4, 0]\n"
+                   "radius = 0.1\n[planner]\ngrid_points = 1\n")
+    assert main(["plan", str(bad)]) == 2
+    assert "planner.grid_points must be >= 2" in capsys.readouterr().err
+
+
+def test_unknown_robot_is_reported(capsys):
+    assert main(["info", "nosuchbot"]) == 2
+    assert "is neither a robot name nor an existing URDF file" in capsys.readouterr().err
