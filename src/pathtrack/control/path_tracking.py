@@ -102,8 +102,8 @@ class PathTrackingController(Controller):
         self._tau_tol = 1e-9 * np.maximum(np.abs(self._tau_min), np.abs(self._tau_max))
         self._s_hint: float | None = None
         self._integral = np.zeros(dim)
-        self._finish_tol = 1e-6 * (self._sf - self._s0)
         self._ctrl_margin = 1.0 - controllable_margin
+        self._s_brake = final_braking_start(profile)
 
     @property
     def name(self) -> str:
@@ -120,9 +120,7 @@ class PathTrackingController(Controller):
     def progress(self, s: float) -> float:
         """Return ``lambda`` of eq (25).
 
-        The run is FINISHED once the arm reaches ``lambda = 1`` within the
-        coming control period (``sf - s <= sd dt``) or is within ``1e-6`` of
-        the path's length of it.
+        The run is FINISHED once :func:`reached_end` says so.
         """
         return (s - self._s0) / (self._sf - self._s0)
 
@@ -132,7 +130,7 @@ class PathTrackingController(Controller):
         s, sd = float(ps.p[-1]), float(ps.pd[-1])
         self._s_hint = s
         lam = self.progress(s)
-        if self._sf - s <= max(sd * self.dt, self._finish_tol):
+        if reached_end(s, sd, (self._s0, self._sf), self.dt):
             return ControlOutput(tau=np.zeros_like(ps.b), status=ControlStatus.FINISHED,
                                  progress=lam, diagnostics={})
         error = self._x_desired - ps.p[:-1]
@@ -181,27 +179,58 @@ class PathTrackingController(Controller):
         )
 
     def _sdd(self, s: float, sd: float, lo: float, hi: float) -> float:
-        """Eq (23), capped by the controllable boundary, clipped into [lo, hi].
-
-        Two guards keep eq (23) sensible off the nominal: ``sd^2`` is taken
-        with its sign (``sd |sd|``), so an arm pushed backwards is driven
-        forwards again instead of further back; and the deceleration never
-        exceeds the one that stops exactly at ``sf``, ``-sd^2 / (2 (sf - s))``:
-        below the nominal velocity near the end of a rest-to-rest plan, eq
-        (23) alone keeps the nominal's full deceleration, stops short of
-        ``lambda = 1`` and backs away.
-        """
+        """Eq (23) (see :func:`sdd_command`), capped by the controllable boundary,
+        clipped into [lo, hi]."""
         profile = self.profile
-        s_query = min(max(s, self._s0), self._sf)
-        sd_n = profile.sd(s_query)
-        sdd_c = profile.sdd(s_query) + self._ks * (sd_n * sd_n - sd * abs(sd))
-        if sd > 0:
-            remaining = self._sf - s
-            if remaining > 0:
-                sdd_c = max(sdd_c, -sd * sd / (2.0 * remaining))
+        sdd_c = sdd_command(profile, s, sd, self._ks, self._s_brake)
         if self.speed_law is SpeedLaw.CONTROLLABLE:
             dt = self.dt
             s_next = min(max(s + sd * dt + 0.5 * sdd_c * dt * dt, self._s0), self._sf)
             cap = (self._ctrl_margin * profile.sd_controllable(s_next) - sd) / dt
             sdd_c = min(sdd_c, cap)
         return min(max(sdd_c, lo), hi)
+
+
+def final_braking_start(profile: PathProfile) -> float:
+    """Return the ``s`` where the nominal's last deceleration to the end begins."""
+    accelerating = np.flatnonzero(np.asarray(profile.u) > 0)
+    return float(profile.s[accelerating[-1] + 1]) if accelerating.size else float(profile.s[0])
+
+
+def sdd_command(
+    profile: PathProfile, s: float, sd: float, ks: float, s_brake: float
+) -> float:
+    """Return eq (23), ``sdd_n(s) + Ks (sd_n(s)^2 - sd^2)``, with two guards.
+
+    ``sd^2`` is taken with its sign (``sd |sd|``), so an arm pushed backwards is
+    driven forwards again instead of further back. And on the final braking
+    stretch (``s >= s_brake``) the deceleration never exceeds the one that
+    arrives at ``sf`` with the plan's end velocity: below the nominal velocity
+    there, eq (23) alone keeps the nominal's full deceleration, stops short of
+    ``lambda = 1`` and backs away.
+
+    Args:
+        profile: The nominal profile (``s`` is clamped into its range).
+        s: Path parameter.
+        sd: Path velocity.
+        ks: The gain ``Ks``.
+        s_brake: Start of the final braking stretch (:func:`final_braking_start`).
+    """
+    s0, sf = float(profile.s[0]), float(profile.s[-1])
+    s_query = min(max(s, s0), sf)
+    sd_n = profile.sd(s_query)
+    sdd_c = float(profile.sdd(s_query) + ks * (sd_n * sd_n - sd * abs(sd)))
+    remaining = sf - s
+    x_end = float(profile.x[-1])
+    if s >= s_brake and remaining > 0 and sd * sd > x_end:
+        sdd_c = max(sdd_c, (x_end - sd * sd) / (2.0 * remaining))
+    return sdd_c
+
+
+def reached_end(s: float, sd: float, s_range: tuple[float, float], dt: float) -> bool:
+    """Return True once ``lambda = 1`` (eq 25) is reached within the coming period.
+
+    That is ``sf - s <= sd dt``, or ``s`` within ``1e-6`` of the path's length of ``sf``.
+    """
+    s0, sf = s_range
+    return sf - s <= max(sd * dt, 1e-6 * (sf - s0))

@@ -23,6 +23,7 @@ import numpy as np
 
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.control.gains import TrackingGains, gain_matrix
+from pathtrack.control.path_tracking import final_braking_start, reached_end, sdd_command
 from pathtrack.dynamics.joint_path import JointPath
 from pathtrack.dynamics.path_dynamics import PathDynamics
 from pathtrack.planning.profile import PathProfile
@@ -62,6 +63,7 @@ class TimeScalingController(Controller):
         self._s_r = self._s0
         self._sd_r = 0.0
         self._s_hint: float | None = None
+        self._s_brake = final_braking_start(profile)
 
     @property
     def name(self) -> str:
@@ -82,7 +84,7 @@ class TimeScalingController(Controller):
         s_measured = float(self.dynamics.coords.to_path(y, self._s_hint)[-1])
         self._s_hint = s_measured
         lam = (s_measured - self._s0) / (self._sf - self._s0)
-        if self._s_r >= self._sf:
+        if reached_end(self._s_r, self._sd_r, (self._s0, self._sf), self.dt):
             return ControlOutput(tau=np.zeros(robot.nv), status=ControlStatus.FINISHED,
                                  progress=lam, diagnostics={})
         s_r, sd_r = self._s_r, self._sd_r
@@ -91,8 +93,7 @@ class TimeScalingController(Controller):
         M = robot.mass_matrix(q)
         alpha = M @ dq_d  # (nv,) torque per unit sdd_r
         beta = M @ (ddq_d * sd_r * sd_r + feedback) + robot.bias(q, v)
-        sd_n = float(self.profile.sd(s_r))
-        sdd_c = float(self.profile.sdd(s_r)) + self._ks * (sd_n * sd_n - sd_r * sd_r)
+        sdd_c = sdd_command(self.profile, s_r, sd_r, self._ks, self._s_brake)
         lo, hi = -math.inf, math.inf
         for k in range(robot.nv):
             a = alpha[k]

@@ -10,7 +10,7 @@ quadrature and the derivatives of ``u(s)`` from ``du/ds = 1 / g``, ``g = |c_u|``
 
 then ``c', c'', c'''`` in ``s`` by the chain rule, at nodes uniform in ``u``. A
 septic Hermite interpolant in ``s`` through those values and derivatives is C^3
-and unit-speed to :data:`SPEED_TOL`; each waypoint interval is split until it is.
+and unit-speed to :data:`SPEED_TOL`; pieces are halved where it is not.
 """
 
 from __future__ import annotations
@@ -26,8 +26,10 @@ from pathtrack.paths._piecewise import hermite_coefficients
 
 #: Target max ``| |c'(s)| - 1 |`` of the Hermite curve, checked inside every piece.
 SPEED_TOL = 1e-12
+#: Curves that cannot reach this after refinement are rejected.
+SPEED_LIMIT = 1e-9
 _START_PIECES = 8  # Hermite pieces per waypoint interval before refinement
-_MAX_PIECES = 1024
+_MAX_ROUNDS = 30  # rounds of halving the pieces that miss SPEED_TOL
 _GAUSS = np.polynomial.legendre.leggauss(8)
 _MIN_SPEED = 1e-3  # |dc/du| below this (chord-length parameter) is a cusp
 
@@ -51,30 +53,39 @@ class ArcLengthFit(NamedTuple):
 def fit_arc_length(waypoints: FloatArray) -> ArcLengthFit:
     """Return the arc-length curve through ``waypoints`` (shape ``(K, d)``, already checked).
 
+    Pieces whose speed misses :data:`SPEED_TOL` are halved (in ``u``) until
+    they meet it.
+
     Raises:
         PathDefinitionError: If the spline nearly stops (a cusp: the waypoints
-            double back on themselves).
+            double back on themselves) or turns too sharply to re-parameterise.
     """
     K, d = waypoints.shape
     chords = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
     u_knots = np.concatenate([[0.0], np.cumsum(chords)])
     natural = [(2, np.zeros(d)), (3, np.zeros(d))]
     spline = make_interp_spline(u_knots, waypoints, k=5, bc_type=(natural, natural))
-    pieces = np.full(K - 1, _START_PIECES)
-    while True:
-        u = _nodes(u_knots, pieces)
+    u = _nodes(u_knots, np.full(K - 1, _START_PIECES))
+    for _ in range(_MAX_ROUNDS):
         s_nodes = _arc_lengths(spline, u)
         derivs = _arc_length_derivatives(spline, u)  # (4, M, d)
         h = np.diff(s_nodes)
         coef = hermite_coefficients(h, derivs[:, :-1], derivs[:, 1:])  # (M-1, 8, d)
-        owner = np.repeat(np.arange(K - 1), pieces)  # waypoint interval of each piece
-        bad = np.zeros(K - 1, dtype=bool)
-        np.logical_or.at(bad, owner, _speed_error(coef, h) > SPEED_TOL)
-        bad &= pieces < _MAX_PIECES
+        err = _speed_error(coef, h)
+        bad = err > SPEED_TOL
         if not bad.any():
             break
-        pieces[bad] *= 2
-    s_waypoints = s_nodes[np.concatenate([[0], np.cumsum(pieces)])]
+        u = np.sort(np.concatenate([u, 0.5 * (u[:-1] + u[1:])[bad]]))  # halve those pieces
+    worst = int(np.argmax(err))
+    if err[worst] > SPEED_LIMIT:
+        kappa = float(np.linalg.norm(derivs[2, worst]))
+        raise PathDefinitionError(
+            f"cannot parameterise the curve by arc length (| |dc/ds| - 1 | = {err[worst]:.2g} "
+            f"> {SPEED_LIMIT:g}) near s = {s_nodes[worst]:.4g} m, where it turns with radius "
+            f"{1.0 / max(kappa, 1e-300):.2g} m: the waypoints nearly double back; space them "
+            "more evenly"
+        )
+    s_waypoints = s_nodes[np.searchsorted(u, u_knots)]
     return ArcLengthFit(s_nodes, derivs, coef, s_waypoints)
 
 

@@ -84,6 +84,19 @@ def _check_waypoints(waypoints: npt.ArrayLike) -> FloatArray:
     return W
 
 
+def _descend(d2: FloatArray, k: int) -> int:
+    """Return the local minimum of ``d2`` (shape ``(n,)``) reached downhill from index ``k``.
+
+    When the distance falls on both sides of ``k``, the lower of the two minima wins.
+    """
+    stop_right = d2[1:] >= d2[:-1]  # (n-1,): from i, stepping to i + 1 does not descend
+    stop_left = d2[:-1] >= d2[1:]  # (n-1,): from i + 1, stepping to i does not descend
+    ahead, behind = stop_right[k:], stop_left[:k][::-1]
+    right = k + int(np.argmax(ahead)) if ahead.any() else len(d2) - 1
+    left = k - int(np.argmax(behind)) if behind.any() else 0
+    return right if d2[right] <= d2[left] else left
+
+
 class FrenetCurve(PathCoordinates):
     """Path coordinates around a smooth arc-length curve through waypoints.
 
@@ -244,20 +257,27 @@ class FrenetCurve(PathCoordinates):
         return self._offsets(y_list, s)
 
     def _nearest_sample(self, y: FloatArray, s_hint: float | None) -> int:
+        """Return the sample index to start the projection from.
+
+        Without a hint: the sample nearest to ``y``. With one: the local minimum
+        of the distance reached downhill from the sample at ``s_hint``, so that
+        near a self-approach the hint's branch wins even when the other is nearer.
+        """
         pts = self._sample_c
         if s_hint is None:
             diff = pts - y
             return int(np.argmin(np.einsum("ij,ij->i", diff, diff)))
         S, M, w = self._sample_list, len(self._sample_list), self._window
-        center = min(max(float(s_hint), S[0]), S[-1])
+        start = min(max(float(s_hint), S[0]), S[-1])
         j = 0
         for _ in range(M):
-            lo = min(bisect.bisect_left(S, center - w), M - 3)
-            hi = max(bisect.bisect_right(S, center + w), lo + 3)
+            lo = min(bisect.bisect_left(S, start - w), M - 3)
+            hi = max(bisect.bisect_right(S, start + w), lo + 3)
             diff = pts[lo:hi] - y
-            j = lo + int(np.einsum("ij,ij->i", diff, diff).argmin())
+            k = min(max(bisect.bisect_left(S, start) - lo, 0), hi - lo - 1)
+            j = lo + _descend(np.einsum("ij,ij->i", diff, diff), k)
             if (j == lo and lo > 0) or (j == hi - 1 and hi < M):
-                center = S[j]  # the distance still falls beyond the window: follow it
+                start = S[j]  # the distance still falls beyond the window: follow it
                 continue
             break
         return j

@@ -217,6 +217,7 @@ class _Stages:
     hi: UpperEnd  # stage x range, upper end
     x_hi: FloatArray  # (N,) max x_i with a feasible u_i
     x_lo: FloatArray  # (N,) min x_i with a feasible u_i
+    lo_pairs: np.ndarray  # (N, 3) rows that set x_lo (pair and w-only row, -1 if none)
     origin_ok: np.ndarray  # (N,) (x_i, u_i) = (0, 0) feasible
     cap: FloatArray  # (N,) min(x_hi, F_-(0))
     Q: FloatArray  # (N, 2k) slope of the line rows, -alpha / b
@@ -266,13 +267,14 @@ def _stages(prob: _Problem, x_mvc: FloatArray, x_mvc_lo: FloatArray) -> _Stages:
     origin_ok = rest[:-1] & rest[1:]
     x_lo = np.zeros(N)
     empty = hi.empty.copy()
-    lo_pairs = np.full((N, 2), -1, dtype=np.intp)
+    lo_pairs = np.full((N, 3), -1, dtype=np.intp)
     need = np.flatnonzero(~origin_ok & ~empty)
     if need.size:
         lo = lower_end(rows.take(need), x_mvc_lo[:-1][need])
         x_lo[need] = np.maximum(lo.w, 0.0)
         empty[need] |= lo.empty | (lo.w > hi.w[need] * (1 + X_RTOL) + 1e-300)
-        lo_pairs[need] = lo.pair
+        lo_pairs[need, :2] = lo.pair
+        lo_pairs[need, 2] = lo.w_row
     if empty.any():
         i = int(np.flatnonzero(empty)[0])
         st_rows = [int(j) for j in (*hi.pair[i], *lo_pairs[i], hi.w_row[i]) if j >= 0]
@@ -320,7 +322,7 @@ def _stages(prob: _Problem, x_mvc: FloatArray, x_mvc_lo: FloatArray) -> _Stages:
     # K_{i+1} upper ends lie in [0, cap[i+1]] (the last one is x_end, set by the caller).
     hi_range = np.append(cap[1:], np.inf)
     return _Stages(
-        rows, hi, hi.w, x_lo, origin_ok, cap, Q, Pl, Pr, fp, gm, fm, gp,
+        rows, hi, hi.w, x_lo, lo_pairs, origin_ok, cap, Q, Pl, Pr, fp, gm, fm, gp,
         y_lo, y_hi, y_lo_row, y_hi_row, hi_range, fw, pf, qf,
     )  # fmt: skip
 
@@ -413,7 +415,7 @@ def _general_step(
     x_hi, x_lo = float(ups[ju]), max(float(lows[jl]), 0.0)
     m = Q.size
     up_rows = [int(j) for j in st.hi.pair[i] if j >= 0] if ju == 0 else [(ju - 1) % m]
-    low_rows = [] if jl == 0 else [(jl - 1) % m]
+    low_rows = [int(j) for j in st.lo_pairs[i] if j >= 0] if jl == 0 else [(jl - 1) % m]
     if x_lo > x_hi * (1 + X_RTOL) + 1e-300:
         fail = "the controllable set of the next node cannot be reached from here"
     return min(x_lo, x_hi), x_hi, up_rows, low_rows, fail
@@ -473,8 +475,15 @@ def _backward(prob: _Problem, st: _Stages, x_end: float) -> tuple[FloatArray, Fl
     raise AssertionError("backward pass did not settle")  # pragma: no cover
 
 
-def _forward(st: _Stages, h: FloatArray, KL: FloatArray, KU: FloatArray, x0: float) -> FloatArray:
-    """Greedy pass: largest admissible u_i keeping x_{i+1} in K_{i+1}."""
+def _forward(
+    st: _Stages, h: FloatArray, KL: FloatArray, KU: FloatArray, x0: float
+) -> tuple[FloatArray, int]:
+    """Greedy pass: largest admissible u_i keeping x_{i+1} in K_{i+1}.
+
+    Returns x and the number of stages where the active limit makes
+    ``x_i + 2 h u_max(x_i)`` decrease with ``x_i`` (there the greedy choice may
+    be slightly slower than the discrete optimum; refine the grid).
+    """
     N = h.size
     h2a = 2.0 * h
     inva = 0.5 / h
@@ -519,7 +528,9 @@ def _forward(st: _Stages, h: FloatArray, KL: FloatArray, KU: FloatArray, x0: flo
         y_a = np.maximum(np.maximum(np.minimum(xa[:-1] + h2a * best_a, KU[1:]), KL[1:]), 0.0)
         bad = np.flatnonzero(y_a < xa[1:])
         if bad.size == 0:
-            return xa
+            line_active = vmin < (KU[1:] - xa[:-1]) * inva
+            slope = st.qf[np.arange(N), jmin] if st.qf.shape[1] else np.zeros(N)
+            return xa, int(np.count_nonzero(line_active & (1.0 + h2a * slope < 0)))
         lines.add(bad, jmin[bad])
         start = int(bad[0])
     raise AssertionError("forward pass did not settle")  # pragma: no cover
@@ -647,7 +658,7 @@ def solve_topp(
             [st.node_of(j, 0) for j in (up_rows if too_fast else low_rows)],
         )
     x_start = min(max(x_start, KL[0]), KU[0])
-    x = _forward(st, prob.h, KL, KU, x_start)
+    x, non_monotone = _forward(st, prob.h, KL, KU, x_start)
     if not np.all(np.isfinite(x)):
         i = int(np.flatnonzero(~np.isfinite(x))[0])
         raise LimitsError(
@@ -674,6 +685,7 @@ def solve_topp(
         "sd_end": float(sd_end),
         "row_names": list(prob.names),
         "has_x_max": x_max is not None,
+        "non_monotone_stages": non_monotone,
     }
     return PathProfile(prob.s, x, u, t, np.maximum(KU, x), x_mvc, metadata)
 
