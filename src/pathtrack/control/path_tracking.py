@@ -23,6 +23,7 @@ import enum
 
 import numpy as np
 
+from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.control.gains import TrackingGains, gain_matrix
 from pathtrack.control.projection import Projector, pull_inside, reachable_set, sdd_interval
@@ -99,11 +100,12 @@ class PathTrackingController(Controller):
         self._s0, self._sf = dynamics.coords.s_range
         self._tau_min = dynamics.robot.tau_min
         self._tau_max = dynamics.robot.tau_max
-        self._tau_tol = 1e-9 * np.maximum(np.abs(self._tau_min), np.abs(self._tau_max))
+        self._inv_limit = 1.0 / np.maximum(np.abs(self._tau_min), np.abs(self._tau_max))
         self._s_hint: float | None = None
         self._integral = np.zeros(dim)
         self._ctrl_margin = 1.0 - controllable_margin
         self._s_brake = final_braking_start(profile)
+        self._lookup = ProfileLookup(profile)
 
     @property
     def name(self) -> str:
@@ -162,14 +164,16 @@ class PathTrackingController(Controller):
                 lo = hi = 0.5 * (lo + hi)
         sdd_a = self._sdd(s, sd, lo, hi)
         tau = M_x @ xdd_a + m_s * sdd_a + ps.b_tilde
-        excess = np.maximum(tau - self._tau_max, self._tau_min - tau)
-        if np.any(excess > self._tau_tol):
+        # Largest excess over a limit, relative to the limit (<= 0 inside the box).
+        excess = float((np.maximum(tau - self._tau_max, self._tau_min - tau)
+                        * self._inv_limit).max())
+        if excess > 1e-9:
             raise SimulationDiverged(
-                f"controller torque {tau} leaves the limits by {excess.max():.3g} N m at "
+                f"controller torque {tau} leaves the limits by {excess:.3g} (relative) at "
                 f"s = {s:.6g}: the projection or the sdd interval is wrong"
             )
         tau = np.minimum(np.maximum(tau, self._tau_min), self._tau_max)  # round-off only
-        if status is ControlStatus.OK and np.any(excess > -self._tau_tol):
+        if status is ControlStatus.OK and excess > -1e-9:
             status = ControlStatus.SATURATED
         return ControlOutput(
             tau=tau,
@@ -181,7 +185,7 @@ class PathTrackingController(Controller):
     def _sdd(self, s: float, sd: float, lo: float, hi: float) -> float:
         """Eq (23) (see :func:`sdd_command`), capped by the controllable boundary,
         clipped into [lo, hi]."""
-        profile = self.profile
+        profile = self._lookup
         sdd_c = sdd_command(profile, s, sd, self._ks, self._s_brake)
         if self.speed_law is SpeedLaw.CONTROLLABLE:
             dt = self.dt
@@ -198,7 +202,7 @@ def final_braking_start(profile: PathProfile) -> float:
 
 
 def sdd_command(
-    profile: PathProfile, s: float, sd: float, ks: float, s_brake: float
+    profile: ProfileLookup, s: float, sd: float, ks: float, s_brake: float
 ) -> float:
     """Return eq (23), ``sdd_n(s) + Ks (sd_n(s)^2 - sd^2)``, with two guards.
 
@@ -210,18 +214,16 @@ def sdd_command(
     ``lambda = 1`` and backs away.
 
     Args:
-        profile: The nominal profile (``s`` is clamped into its range).
+        profile: Scalar view of the nominal profile (``s`` is clamped into its range).
         s: Path parameter.
         sd: Path velocity.
         ks: The gain ``Ks``.
         s_brake: Start of the final braking stretch (:func:`final_braking_start`).
     """
-    s0, sf = float(profile.s[0]), float(profile.s[-1])
-    s_query = min(max(s, s0), sf)
-    sd_n = profile.sd(s_query)
-    sdd_c = float(profile.sdd(s_query) + ks * (sd_n * sd_n - sd * abs(sd)))
-    remaining = sf - s
-    x_end = float(profile.x[-1])
+    sd_n, sdd_n = profile.sd_and_sdd(s)
+    sdd_c = sdd_n + ks * (sd_n * sd_n - sd * abs(sd))
+    remaining = profile.sf - s
+    x_end = profile.x_end
     if s >= s_brake and remaining > 0 and sd * sd > x_end:
         sdd_c = max(sdd_c, (x_end - sd * sd) / (2.0 * remaining))
     return sdd_c

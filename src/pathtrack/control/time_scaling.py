@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.control.gains import TrackingGains, gain_matrix
 from pathtrack.control.path_tracking import final_braking_start, reached_end, sdd_command
@@ -64,6 +65,7 @@ class TimeScalingController(Controller):
         self._sd_r = 0.0
         self._s_hint: float | None = None
         self._s_brake = final_braking_start(profile)
+        self._lookup = ProfileLookup(profile)
 
     @property
     def name(self) -> str:
@@ -93,7 +95,7 @@ class TimeScalingController(Controller):
         M = robot.mass_matrix(q)
         alpha = M @ dq_d  # (nv,) torque per unit sdd_r
         beta = M @ (ddq_d * sd_r * sd_r + feedback) + robot.bias(q, v)
-        sdd_c = sdd_command(self.profile, s_r, sd_r, self._ks, self._s_brake)
+        sdd_c = sdd_command(self._lookup, s_r, sd_r, self._ks, self._s_brake)
         lo, hi = -math.inf, math.inf
         for k in range(robot.nv):
             a = alpha[k]

@@ -1,0 +1,133 @@
+"""Cost of one controller step, and the simulator's real-time factor (issue 4's figures).
+
+For planar2 (the paper's case), planar3 and ur5 (the shipped experiments), a
+closed-loop run of the proposed controller is recorded; its states are then
+replayed through a fresh controller, once per installed QP solver, timing
+
+- ``dynamics``: :meth:`PathDynamics.state` (eqs 7-19) alone,
+- ``qp``: the projection QP (only on the steps that need it),
+- ``step``: the whole :meth:`PathTrackingController.compute`,
+- ``rest = step - dynamics - qp``.
+
+It also times the plant alone (``Plant.advance`` per control period) and a
+whole closed-loop run (real-time factor = simulated time / wall time).
+
+Run: ``python benchmarks/bench_controller.py [--json OUT] [--repeats K]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import qpsolvers
+
+from pathtrack import runs
+from pathtrack.control.base import ControlStatus, PlantState
+from pathtrack.control.path_tracking import PathTrackingController
+from pathtrack.dynamics import PathDynamics
+from pathtrack.experiment import load_experiment
+from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+
+CASES = ("paper", "planar3", "ur5")
+SOLVERS = [s for s in ("daqp", "quadprog", "osqp", "clarabel", "proxqp")
+           if s in qpsolvers.available_solvers]
+
+
+def _setup(name: str):
+    experiment = load_experiment(name)
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=1000)).plan(experiment.q_start)
+    if name == "paper":
+        spec = runs.paper_runs(controllers=(runs.ControllerKind.PROPOSED,))[0]  # friction
+    else:
+        spec = runs.specs_from_tables(experiment.tables, experiment.robot.nv)[0]
+    return experiment, dynamics, plan, spec
+
+
+def _percentiles(values: list[float]) -> tuple[float, float]:
+    if not values:
+        return float("nan"), float("nan")
+    array = np.asarray(values) * 1e6
+    return float(np.median(array)), float(np.percentile(array, 99))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--json", default=None)
+    parser.add_argument("--repeats", type=int, default=3, help="replays per solver")
+    args = parser.parse_args(argv)
+    rows, sims = [], []
+    for name in CASES:
+        experiment, dynamics, plan, spec = _setup(name)
+        start = time.perf_counter()
+        result = runs.run(spec, dynamics, plan)
+        wall = time.perf_counter() - start
+        rollout = result.rollout
+        simulated = float(rollout.t[-1] - rollout.t[0])
+        plant = runs.make_plant(spec.plant, dynamics)
+        advance = []
+        for k in range(0, len(rollout.t) - 1):
+            t0 = time.perf_counter()
+            plant.advance(rollout.q[k], rollout.v[k], rollout.tau[k], spec.dt)
+            advance.append(time.perf_counter() - t0)
+        sims.append({"case": name, "steps": len(rollout.t), "simulated_s": simulated,
+                     "wall_s": wall, "real_time_factor": simulated / wall,
+                     "plant_advance_median_us": _percentiles(advance)[0]})
+        states = [PlantState(t=float(rollout.t[k]), q=rollout.q[k], v=rollout.v[k])
+                  for k in range(len(rollout.t))]
+        for solver in SOLVERS:
+            dyn_t, step_t, qp_t, rest_t = [], [], [], []
+            projected = 0
+            for _ in range(args.repeats):
+                controller = PathTrackingController(dynamics, plan.profile, spec.gains,
+                                                    dt=spec.dt, solver=solver)
+                controller.reset(states[0])
+                hint = None
+                for state in states:
+                    t0 = time.perf_counter()
+                    ps = dynamics.state(state.q, state.v, hint)
+                    t1 = time.perf_counter()
+                    hint = ps.p[-1]
+                    out = controller.compute(state)
+                    t2 = time.perf_counter()
+                    if out.status is ControlStatus.FINISHED:
+                        break
+                    qp = float(out.diagnostics.get("qp_time", 0.0))
+                    dyn_t.append(t1 - t0)
+                    step_t.append(t2 - t1)
+                    rest_t.append(t2 - t1 - (t1 - t0) - qp)
+                    if out.status in (ControlStatus.PROJECTED, ControlStatus.FALLBACK):
+                        projected += 1
+                        qp_t.append(qp)
+            row = {"case": name, "robot": experiment.robot.name, "solver": solver,
+                   "steps": len(step_t), "projected_steps": projected}
+            for key, values in (("step", step_t), ("dynamics", dyn_t), ("qp", qp_t),
+                                ("rest", rest_t)):
+                median, p99 = _percentiles(values)
+                row[f"{key}_median_us"], row[f"{key}_p99_us"] = median, p99
+            rows.append(row)
+    print("controller step (us; qp over the projected steps only)")
+    print(f"{'case':<8} {'solver':<9} {'steps':>6} {'proj':>5} {'step med':>9} {'step p99':>9} "
+          f"{'dyn med':>8} {'qp med':>8} {'qp p99':>8} {'rest med':>9}")
+    for r in rows:
+        print(f"{r['case']:<8} {r['solver']:<9} {r['steps']:>6} {r['projected_steps']:>5} "
+              f"{r['step_median_us']:>9.1f} {r['step_p99_us']:>9.1f} "
+              f"{r['dynamics_median_us']:>8.1f} {r['qp_median_us']:>8.1f} {r['qp_p99_us']:>8.1f} "
+              f"{r['rest_median_us']:>9.1f}")
+    print("\nsimulator (closed loop with the proposed controller, daqp)")
+    print(f"{'case':<8} {'steps':>6} {'sim s':>7} {'wall s':>7} {'RT factor':>10} "
+          f"{'plant us/period':>16}")
+    for s in sims:
+        print(f"{s['case']:<8} {s['steps']:>6} {s['simulated_s']:>7.3f} {s['wall_s']:>7.3f} "
+              f"{s['real_time_factor']:>10.1f} {s['plant_advance_median_us']:>16.1f}")
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump({"controller": rows, "simulator": sims}, handle, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,67 @@
+"""A scalar view of a :class:`PathProfile` for the control loop.
+
+``PathProfile.sd`` and friends are vectorised and check their input; at one
+``s`` per control step their numpy overhead (~30 us for the three queries)
+dominates the step. This view answers the same queries for a single float
+with ``bisect`` on Python lists: the same values (tested against the profile),
+``s`` clamped into the grid.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+from pathtrack.planning.profile import PathProfile
+
+
+class ProfileLookup:
+    """Scalar ``sd_n(s)``, ``sdd_n(s)`` and the controllable boundary of a profile."""
+
+    def __init__(self, profile: PathProfile) -> None:
+        self._s = [float(v) for v in profile.s]
+        self._x = [float(v) for v in profile.x]
+        self._u = [float(v) for v in profile.u]
+        self._x_ctrl = [float(v) for v in profile.x_ctrl]
+        self._x_mvc = [float(v) for v in profile.x_mvc]
+        self._last = len(self._u) - 1
+        self.s0, self.sf = self._s[0], self._s[-1]
+        self.x_end = self._x[-1]
+
+    def _segment(self, s: float) -> tuple[int, float]:
+        s = min(max(s, self.s0), self.sf)
+        i = min(max(bisect.bisect_right(self._s, s) - 1, 0), self._last)
+        return i, s - self._s[i]
+
+    def sd(self, s: float) -> float:
+        """Nominal path velocity ``sqrt(x(s))``, x linear within the segment."""
+        i, sigma = self._segment(s)
+        return math.sqrt(max(self._x[i] + 2.0 * self._u[i] * sigma, 0.0))
+
+    def sdd(self, s: float) -> float:
+        """Nominal path acceleration: ``u`` of the segment."""
+        return self._u[self._segment(s)[0]]
+
+    def sd_and_sdd(self, s: float) -> tuple[float, float]:
+        """Both of the above with one segment search."""
+        i, sigma = self._segment(s)
+        return math.sqrt(max(self._x[i] + 2.0 * self._u[i] * sigma, 0.0)), self._u[i]
+
+    def sd_controllable(self, s: float) -> float:
+        """``sqrt(min(x_ctrl, x_mvc))``, each interpolated linearly in x."""
+        i, sigma = self._segment(s)
+        w = sigma / (self._s[i + 1] - self._s[i])
+        ctrl = _lerp(self._x_ctrl[i], self._x_ctrl[i + 1], w)
+        mvc = _lerp(self._x_mvc[i], self._x_mvc[i + 1], w)
+        return math.sqrt(max(min(ctrl, mvc), 0.0))
+
+
+def _lerp(a: float, b: float, w: float) -> float:
+    """As ``PathProfile``'s: exact at w = 0 and 1, infinite when an end is infinite."""
+    if w == 0.0:
+        return a
+    if w == 1.0:
+        return b
+    if math.isinf(a) or math.isinf(b):
+        return math.inf
+    return (1.0 - w) * a + w * b
