@@ -1,0 +1,104 @@
+"""The planner on the three benchmark cases: toppra's durations, torques between nodes,
+infeasible requests, and monotonicity in the limits."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import toppra
+import toppra.algorithm as algo
+import toppra.constraint as tc
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pathtrack import InfeasiblePathError, load_robot
+from pathtrack.dynamics import PathDynamics
+from pathtrack.experiment import load_experiment
+from pathtrack.planning.planner import MinTimePlanner, PlannerSettings, resample_torques
+
+logging.getLogger("toppra").setLevel(logging.ERROR)
+CASES = ("paper", "planar3", "ur5")
+
+
+@pytest.fixture(scope="module", params=CASES)
+def planned(request):
+    experiment = load_experiment(request.param)
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=1000)).plan(experiment.q_start)
+    return request.param, dynamics, plan
+
+
+def _toppra_duration(dynamics, plan) -> float:
+    robot = dynamics.robot
+    joint_path = plan.joint_path
+    s = joint_path.s - joint_path.s[0]
+    spline = toppra.SplineInterpolator(s, joint_path.q)
+
+    def inv_dyn(q, qd, qdd):
+        return pin.rnea(robot.model, robot.data, q, qd, qdd)
+
+    torque = tc.JointTorqueConstraint(
+        inv_dyn, np.vstack([robot.tau_min, robot.tau_max]).T, np.zeros(robot.nv),
+        discretization_scheme=tc.DiscretizationType.Interpolation)
+    # non-binding joint velocity limit: toppra's LP needs a finite x bound (STACK.md)
+    vmax = 3.0 * np.max(np.abs(joint_path.dq) * np.sqrt(plan.profile.x)[:, None]) * np.ones(
+        robot.nv)
+    velocity = tc.JointVelocityConstraint(np.vstack([-vmax, vmax]).T)
+    instance = algo.TOPPRA([torque, velocity], spline, gridpoints=s,
+                           parametrizer="ParametrizeConstAccel")
+    trajectory = instance.compute_trajectory(0.0, 0.0)
+    assert trajectory is not None, "toppra failed"
+    return float(trajectory.duration)
+
+
+def test_duration_agrees_with_toppra_within_half_a_percent(planned):
+    name, dynamics, plan = planned
+    reference = _toppra_duration(dynamics, plan)
+    assert abs(plan.duration / reference - 1) < 0.005, (name, plan.duration, reference)
+    if name == "paper":
+        assert plan.duration == pytest.approx(0.7588, abs=5e-4)
+
+
+def test_torque_limits_hold_at_1khz_between_the_nodes(planned):
+    name, dynamics, plan = planned
+    samples = resample_torques(plan, dynamics, rate_hz=1000.0)
+    assert samples.peak_ratio <= 1 + 1e-6, name
+    assert samples.peak_ratio > 0.999, name  # and the plan does use the limits
+    # the profile starts and ends at rest, and the time law is consistent
+    assert plan.profile.sd(plan.profile.s[0]) == 0.0
+    assert samples.t[-1] <= plan.duration + 1e-12
+
+
+def test_without_the_interior_margin_the_paper_plan_breaks_the_limits_between_nodes():
+    experiment = load_experiment("paper")
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    settings_ = PlannerSettings(grid_points=1000, interior_margin=False)
+    plan = MinTimePlanner(dynamics, settings_).plan(experiment.q_start)
+    assert resample_torques(plan, dynamics).peak_ratio > 1 + 1e-6
+
+
+def test_gravity_a_joint_cannot_hold_names_the_joint_and_s():
+    experiment = load_experiment("ur5")
+    weak = experiment.robot.with_limits(scale=0.2 / 0.3)  # 30 % -> 20 % of the URDF's
+    dynamics = PathDynamics(weak, experiment.coords)
+    with pytest.raises(InfeasiblePathError, match=r"s = 0.*'shoulder_lift_joint'") as info:
+        MinTimePlanner(dynamics, PlannerSettings(grid_points=200)).plan(experiment.q_start)
+    assert info.value.joint == "shoulder_lift_joint"
+    assert info.value.s == pytest.approx(0.0)
+
+
+@settings(max_examples=8, deadline=None)
+@given(scale_a=st.floats(0.3, 1.0), scale_b=st.floats(0.3, 1.0))
+def test_looser_limits_never_give_a_longer_duration(scale_a, scale_b):
+    lo, hi = sorted((scale_a, scale_b))
+    robot = load_robot("planar2")
+    experiment = load_experiment("paper")
+    durations = []
+    for scale in (lo, hi):
+        dynamics = PathDynamics(robot.with_limits(scale=scale), experiment.coords)
+        plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=200)).plan(experiment.q_start)
+        durations.append(plan.duration)
+    assert durations[1] <= durations[0] * (1 + 1e-9)
