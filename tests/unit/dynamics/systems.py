@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pathtrack import PolarCircle, load_robot
+from pathtrack.dynamics import PathDynamics, solve_ik
 from pathtrack.paths import (
     ConstantOrientation,
     CylindricalCircle,
@@ -12,7 +13,6 @@ from pathtrack.paths import (
     HeadingCoordinates,
     PoseCoordinates,
 )
-from pathtrack.dynamics import PathDynamics, solve_ik
 
 
 def _planar2_circle():
