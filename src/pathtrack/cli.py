@@ -117,7 +117,8 @@ def _row(result: Any, dynamics: Any) -> str:
             f"{s.saturated_fraction:>5.2f} {s.peak_torque_ratio:>7.4f}")
 
 
-def _run_all(specs: Sequence[Any], dynamics: Any, plan: Any, quiet: bool) -> list[Any]:
+def _run_all(specs: Sequence[Any], dynamics: Any, plan: Any, quiet: bool,
+             experiment: Any) -> list[Any]:
     from pathtrack.runs import run
 
     results = []
@@ -133,7 +134,9 @@ def _run_all(specs: Sequence[Any], dynamics: Any, plan: Any, quiet: bool) -> lis
                 print(f"\r{label} {tenth * 10:3d} % of t_max", end="", file=sys.stderr,
                       flush=True)
 
-        results.append(run(spec, dynamics, plan, progress=progress))
+        source = str(experiment.source) if experiment.source is not None else experiment.name
+        results.append(run(spec, dynamics, plan, progress=progress,
+                           metadata={"experiment": experiment.name, "experiment_file": source}))
         if not quiet:
             print(file=sys.stderr)
     return results
@@ -186,7 +189,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     specs = paper_runs(controllers=controllers)
     if args.case:
         specs = [s for s in specs if s.case in args.case]
-    results = _run_all(specs, dynamics, plan, args.quiet)
+    results = _run_all(specs, dynamics, plan, args.quiet, experiment)
     _report(results, dynamics, plan, args, "paper")
     return 0
 
@@ -199,7 +202,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
     dynamics, plan = _plan(experiment)
     print(f"{experiment.name}: minimum time {plan.duration:.4f} s")
     specs = specs_from_tables(experiment.tables, experiment.robot.nv)
-    results = _run_all(specs, dynamics, plan, args.quiet)
+    results = _run_all(specs, dynamics, plan, args.quiet, experiment)
     _report(results, dynamics, plan, args, experiment.name)
     return 0
 

@@ -174,8 +174,18 @@ def run(
     plan: Plan,
     *,
     progress: Callable[[float], None] | None = None,
+    metadata: Mapping[str, str] | None = None,
 ) -> RunResult:
-    """Simulate one run and summarise it."""
+    """Simulate one run and summarise it.
+
+    Args:
+        spec: What to run.
+        dynamics: The controller's robot and path coordinates.
+        plan: The nominal plan.
+        progress: Called with the fraction of ``t_max`` simulated.
+        metadata: Extra strings stored in the rollout (e.g. the experiment file,
+            so that ``pathtrack play`` can rebuild the robot and the path).
+    """
     controller = make_controller(spec, dynamics, plan)
     plant = make_plant(spec.plant, dynamics)
     start = initial_state(spec, dynamics, plan)
@@ -183,7 +193,9 @@ def run(
     rollout = simulate(
         plant, controller, start, dt=spec.dt, t_max=t_max,
         rng=np.random.default_rng(spec.seed), progress=progress,
-        metadata={"case": spec.case, "controller": spec.controller.value},
+        metadata={"case": spec.case, "controller": spec.controller.value,
+                  "robot": dynamics.robot.name, "urdf": str(dynamics.robot.urdf_path),
+                  "tool_frame": dynamics.robot.tool_frame, **(metadata or {})},
     )
     summary = summarize(rollout, dynamics.robot, dynamics.coords, dynamics.space)
     return RunResult(spec=spec, rollout=rollout, summary=summary)
