@@ -86,8 +86,9 @@ def run_figures(
                  "proposed (tracked)": (p[:, -1], sd)},
                 out / f"{tag}_path_velocity.png", s_unit=coords.s_unit,
                 title=f"{case}, Kp = {kp:g}: path velocity"))
+            end = -1 if result.rollout.finished else None  # the FINISHED sample holds no torque
             written.append(plots.plot_torques(
-                result.rollout.t, result.rollout.tau, robot.tau_min, robot.tau_max,
+                result.rollout.t[:end], result.rollout.tau[:end], robot.tau_min, robot.tau_max,
                 out / f"{tag}_torques.png", joint_names=robot.joint_names,
                 title=f"{case}, Kp = {kp:g}: proposed method, applied torques"))
     return written
