@@ -24,12 +24,15 @@ from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import PathDefinitionError
 from pathtrack.paths._piecewise import hermite_coefficients
 
-#: Target max ``| |c'(s)| - 1 |`` of the Hermite curve, checked inside every piece.
+#: Target max ``| |c'(s)| - 1 |`` of the Hermite curve, checked inside every piece
+#: (pieces narrower than ~1e-4 of the curve's size reach only their rounding level).
 SPEED_TOL = 1e-12
 #: Curves that cannot reach this after refinement are rejected.
 SPEED_LIMIT = 1e-9
 _START_PIECES = 8  # Hermite pieces per waypoint interval before refinement
 _MAX_ROUNDS = 30  # rounds of halving the pieces that miss SPEED_TOL
+_MAX_NODES = 100_000
+_ROUNDING = 16 * np.finfo(float).eps
 _GAUSS = np.polynomial.legendre.leggauss(8)
 _MIN_SPEED = 1e-3  # |dc/du| below this (chord-length parameter) is a cusp
 
@@ -66,14 +69,16 @@ def fit_arc_length(waypoints: FloatArray) -> ArcLengthFit:
     natural = [(2, np.zeros(d)), (3, np.zeros(d))]
     spline = make_interp_spline(u_knots, waypoints, k=5, bc_type=(natural, natural))
     u = _nodes(u_knots, np.full(K - 1, _START_PIECES))
+    scale = float(np.max(np.abs(waypoints))) + u_knots[-1]
     for _ in range(_MAX_ROUNDS):
-        s_nodes = _arc_lengths(spline, u)
+        h = _arc_lengths(spline, u)  # (M-1,), not diff(s_nodes): exact to 1e-16 relative
+        s_nodes = np.concatenate([[0.0], np.cumsum(h)])
         derivs = _arc_length_derivatives(spline, u)  # (4, M, d)
-        h = np.diff(s_nodes)
         coef = hermite_coefficients(h, derivs[:, :-1], derivs[:, 1:])  # (M-1, 8, d)
         err = _speed_error(coef, h)
-        bad = err > SPEED_TOL
-        if not bad.any():
+        # Below ~eps |c| / h the error is rounding in the end values: halving cannot help.
+        bad = err > np.maximum(SPEED_TOL, _ROUNDING * scale / h)
+        if not bad.any() or len(u) + np.count_nonzero(bad) > _MAX_NODES:
             break
         u = np.sort(np.concatenate([u, 0.5 * (u[:-1] + u[1:])[bad]]))  # halve those pieces
     worst = int(np.argmax(err))
@@ -111,7 +116,10 @@ def _nodes(u_knots: FloatArray, pieces: np.ndarray) -> FloatArray:
 
 
 def _arc_lengths(spline, u: FloatArray) -> FloatArray:
-    """Return ``s`` at the chord parameters ``u`` (Gauss-Legendre per interval), shape ``(M,)``."""
+    """Return the arc length between consecutive chord parameters ``u``, shape ``(M - 1,)``.
+
+    Gauss-Legendre quadrature of ``|dc/du|`` on each interval.
+    """
     xg, wg = _GAUSS
     mid, half = 0.5 * (u[1:] + u[:-1]), 0.5 * np.diff(u)
     pts = mid[:, None] + half[:, None] * xg  # (M-1, G)
@@ -122,7 +130,7 @@ def _arc_lengths(spline, u: FloatArray) -> FloatArray:
             f"the interpolating curve nearly stops (|dc/du| = {speed.min():.2g}) at chord "
             f"parameter {mid[k]:.4g} m: the waypoints double back on themselves"
         )
-    return np.concatenate([[0.0], np.cumsum(half * (speed @ wg))])
+    return half * (speed @ wg)
 
 
 def _speed_error(coef: FloatArray, h: FloatArray) -> FloatArray:

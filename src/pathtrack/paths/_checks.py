@@ -12,7 +12,9 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from pathtrack.exceptions import ShapeError
+from pathtrack.exceptions import PathDefinitionError, ShapeError
+from pathtrack.paths.base import PathCoordinates
+from pathtrack.robot.spaces import OperationalSpace
 
 
 def as_floats(value: npt.ArrayLike, size: int, name: str) -> list[float]:
@@ -28,3 +30,17 @@ def as_floats(value: npt.ArrayLike, size: int, name: str) -> list[float]:
     if not all(map(math.isfinite, out)):
         raise ShapeError(f"{name} must be finite, got {array}")
     return out
+
+
+def check_position_system(position: object, space: OperationalSpace) -> None:
+    """Raise :class:`~pathtrack.PathDefinitionError` unless ``position`` is a system in ``space``.
+
+    Args:
+        position: What the caller passed as the position system.
+        space: The operational space it must map to.
+    """
+    if not (isinstance(position, PathCoordinates) and position.space is space):
+        got = getattr(getattr(position, "space", None), "value", type(position).__name__)
+        raise PathDefinitionError(
+            f"position must be PathCoordinates in the {space.value!r} space, got {got!r}"
+        )

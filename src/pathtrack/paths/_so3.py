@@ -1,6 +1,7 @@
 """SO(3) helpers for the path coordinate systems: rotation checks and the right Jacobian.
 
-The right Jacobian of ``Exp3`` (the one ``pin.Jexp3`` returns) is
+The right Jacobian of ``Exp3`` (the one ``pin.Jexp3`` returns, which the
+coordinate systems use) is
 
 .. math::
     J_r(e) = I - a(\\theta) [e]_\\times + b(\\theta) [e]_\\times^2, \\quad
@@ -71,13 +72,6 @@ def _horner(coefficients: list[float], q: float) -> float:
     return out
 
 
-def _coefficients(q: float) -> tuple[float, float]:
-    if q < _SERIES_Q:
-        return _horner(_A, q), _horner(_B, q)
-    th = math.sqrt(q)
-    return 2.0 * math.sin(0.5 * th) ** 2 / q, (th - math.sin(th)) / (q * th)
-
-
 def jacobian_coefficients(q: float) -> tuple[float, float, float, float]:
     """Return ``(a, b, da/dq, db/dq)`` of :math:`J_r` at ``q = theta^2`` [rad^2]."""
     if q < _SERIES_Q:
@@ -95,27 +89,6 @@ def jacobian_coefficients(q: float) -> tuple[float, float, float, float]:
 def cross(u: list[float], v: list[float]) -> list[float]:
     """Return ``u x v`` for 3-vectors given as sequences of floats (faster than np.cross)."""
     return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
-
-
-def right_jacobian(e: Sequence[float]) -> FloatArray:
-    """Return the right Jacobian :math:`J_r(e) = (1 - b q) I + b e e^T - a [e]_x`, shape ``(3, 3)``.
-
-    Args:
-        e: Rotation vector, shape ``(3,)``, in [rad] (a list of floats is fastest).
-    """
-    e0, e1, e2 = (float(v) for v in e)
-    q = e0 * e0 + e1 * e1 + e2 * e2
-    a, b = _coefficients(q)
-    d = 1.0 - b * q
-    b01, b02, b12 = b * e0 * e1, b * e0 * e2, b * e1 * e2
-    a0, a1, a2 = a * e0, a * e1, a * e2
-    return np.array(
-        [
-            [d + b * e0 * e0, b01 + a2, b02 - a1],
-            [b01 - a2, d + b * e1 * e1, b12 + a0],
-            [b02 + a1, b12 - a0, d + b * e2 * e2],
-        ]
-    )
 
 
 def right_jacobian_rate(e: Sequence[float], ed: Sequence[float]) -> list[float]:

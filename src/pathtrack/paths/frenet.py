@@ -17,14 +17,18 @@ through inflection points.
 Construction: a quintic interpolating spline over chord length with zero second
 and third derivatives at both ends, re-parameterised by arc length (Gauss-Legendre
 quadrature, derivatives of ``u(s)`` by the chain rule) and stored as a piecewise
-septic Hermite interpolant in ``s`` (C^3; ``|c'| = 1`` to about 1e-12, refined
-per waypoint interval until it is). The 3-D normals are piecewise quintic
-Hermite (C^2) through the double-reflection frames with the rates of the
-rotation-minimising frame, ``n' = -(c'' . n) c'``, so they are orthonormal to the
-tangent up to about 1e-10; :meth:`FrenetCurve.to_path` inverts the forward map
-exactly anyway (Newton on ``det[n1, n2, y - c(s)] = 0``). Beyond its ends the
-curve continues straight along its end tangents, C^3-smoothly (the end
-curvature is zero), up to ``extension``.
+septic Hermite interpolant in ``s`` (C^3; ``|c'| = 1`` to about 1e-12, pieces
+halved until it is; curves that cannot reach 1e-9, near-cusps where the waypoints
+double back, are rejected). The 3-D normals are piecewise quintic Hermite (C^2)
+through the double-reflection frames with the rates of the rotation-minimising
+frame, ``n' = -(c'' . n) c'``, so they are orthonormal to the tangent up to about
+1e-10; :meth:`FrenetCurve.to_path` inverts the forward map exactly anyway (Newton
+on ``det[n1, n2, y - c(s)] = 0``). Beyond its ends the curve continues straight
+along its end tangents, C^3-smoothly (the end curvature is zero), up to
+``extension``.
+
+The coordinates are one-to-one only within the radius of curvature of the
+curve: keep ``|x| < 1 / max_curvature``.
 """
 
 from __future__ import annotations
@@ -46,6 +50,7 @@ from pathtrack.paths.line import check_extension
 from pathtrack.robot.spaces import OperationalSpace
 
 _MAX_NEWTON = 60
+_WINDOW = 12  # samples on each side of the hint searched at once by to_path
 
 
 def _normal_coefficients(
@@ -84,16 +89,17 @@ def _check_waypoints(waypoints: npt.ArrayLike) -> FloatArray:
     return W
 
 
-def _descend(d2: FloatArray, k: int) -> int:
-    """Return the local minimum of ``d2`` (shape ``(n,)``) reached downhill from index ``k``.
+def _descend(d2: list[float], k: int) -> int:
+    """Return the local minimum of ``d2`` reached downhill from index ``k``.
 
     When the distance falls on both sides of ``k``, the lower of the two minima wins.
     """
-    stop_right = d2[1:] >= d2[:-1]  # (n-1,): from i, stepping to i + 1 does not descend
-    stop_left = d2[:-1] >= d2[1:]  # (n-1,): from i + 1, stepping to i does not descend
-    ahead, behind = stop_right[k:], stop_left[:k][::-1]
-    right = k + int(np.argmax(ahead)) if ahead.any() else len(d2) - 1
-    left = k - int(np.argmax(behind)) if behind.any() else 0
+    right = k
+    while right + 1 < len(d2) and d2[right + 1] < d2[right]:
+        right += 1
+    left = k
+    while left > 0 and d2[left - 1] < d2[left]:
+        left -= 1
     return right if d2[right] <= d2[left] else left
 
 
@@ -115,6 +121,8 @@ class FrenetCurve(PathCoordinates):
         waypoints: Shape ``(K, d)``, read-only.
         s_waypoints: Arc length at each waypoint, shape ``(K,)``, in [m], read-only.
         extension: In [m].
+        max_curvature: Largest curvature ``|c''|`` at the pieces' nodes, in [1/m]:
+            offsets beyond ``1 / max_curvature`` may project onto another point.
 
     Example:
         >>> curve = FrenetCurve([[0.3, 0.0], [0.4, 0.1], [0.5, 0.0], [0.6, -0.1]])
@@ -131,11 +139,10 @@ class FrenetCurve(PathCoordinates):
         normal: npt.ArrayLike | None = None,
     ) -> None:
         W = _check_waypoints(waypoints)
-        K, d = W.shape
+        d = W.shape[1]
         if d == 2 and normal is not None:
             raise PathDefinitionError("normal is only used by 3-D curves; got 2-D waypoints")
         self.space = OperationalSpace.PLANAR if d == 2 else OperationalSpace.POSITION
-        self.waypoints = frozen(W)
         fit = fit_arc_length(W)
         s_nodes, derivs = fit.s_nodes, fit.derivatives
         L = float(s_nodes[-1])
@@ -145,6 +152,7 @@ class FrenetCurve(PathCoordinates):
         self._pp = PiecewisePolynomial(s_nodes, coef, max_derivative=3)
         self._cols = coef.shape[2]
         self._ends = [self._end_line(0.0), self._end_line(L)]
+        self.max_curvature = float(np.max(np.linalg.norm(derivs[2], axis=1)))
 
         self.waypoints = frozen(W)
         self.s_waypoints = frozen(fit.s_waypoints)
@@ -167,8 +175,6 @@ class FrenetCurve(PathCoordinates):
         self._sample_t = np.concatenate(
             [np.tile(t0, (n_ext, 1)), derivs[1], np.tile(tf, (n_ext, 1))]
         )
-        spacing = L / (K - 1)
-        self._window = max(min(2.0 * spacing, 0.25 * L), 4.0 * float(np.max(np.diff(s_nodes))))
 
     def _end_line(self, s_end: float) -> tuple[float, FloatArray, FloatArray]:
         """Return ``(s_end, row, slope)``: the straight continuation beyond an end."""
@@ -243,11 +249,16 @@ class FrenetCurve(PathCoordinates):
     def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
         """Return ``p = [x, s]`` (in [m]) of ``y``, on the branch nearest to ``s_hint``.
 
-        The initial guess is the nearest sample of the curve within a window of
-        about two waypoint spacings around ``s_hint`` (the window follows the
-        distance downhill when its minimum lies on the window's edge), or over
-        the whole curve without a hint; a safeguarded Newton iteration then
-        solves ``y - c(s) in span N(s)``, and ``x`` follows from ``y - c = N x``.
+        The initial guess is the sample where the distance to ``y`` reaches
+        a local minimum going downhill from ``s_hint`` (so the previous branch
+        wins near a self-approach, and a stale hint walks along the curve), or
+        the nearest sample of the whole curve without a hint. A safeguarded
+        Newton iteration then solves ``y - c(s) in span N(s)``, and ``x``
+        follows from ``y - c = N x``.
+
+        Raises:
+            PathDomainError: If ``s`` falls outside :attr:`s_domain` (beyond the
+                extensions), or the projection does not converge.
         """
         y_list = as_floats(y, self._d, "operational point y")
         y = np.array(y_list)
@@ -260,27 +271,23 @@ class FrenetCurve(PathCoordinates):
         """Return the sample index to start the projection from.
 
         Without a hint: the sample nearest to ``y``. With one: the local minimum
-        of the distance reached downhill from the sample at ``s_hint``, so that
-        near a self-approach the hint's branch wins even when the other is nearer.
+        of the distance reached downhill from the sample at ``s_hint`` (walking
+        along the curve as far as the distance keeps falling), so that near a
+        self-approach the hint's branch wins even when the other one is nearer.
         """
         pts = self._sample_c
         if s_hint is None:
             diff = pts - y
             return int(np.argmin(np.einsum("ij,ij->i", diff, diff)))
-        S, M, w = self._sample_list, len(self._sample_list), self._window
-        start = min(max(float(s_hint), S[0]), S[-1])
-        j = 0
-        for _ in range(M):
-            lo = min(bisect.bisect_left(S, start - w), M - 3)
-            hi = max(bisect.bisect_right(S, start + w), lo + 3)
+        S, M, w = self._sample_list, len(self._sample_list), _WINDOW
+        k = min(bisect.bisect_left(S, float(s_hint)), M - 1)
+        while True:
+            lo, hi = max(k - w, 0), min(k + w + 1, M)
             diff = pts[lo:hi] - y
-            k = min(max(bisect.bisect_left(S, start) - lo, 0), hi - lo - 1)
-            j = lo + _descend(np.einsum("ij,ij->i", diff, diff), k)
-            if (j == lo and lo > 0) or (j == hi - 1 and hi < M):
-                start = S[j]  # the distance still falls beyond the window: follow it
-                continue
-            break
-        return j
+            j = lo + _descend(np.einsum("ij,ij->i", diff, diff).tolist(), k - lo)
+            if not ((j == lo and lo > 0) or (j == hi - 1 and hi < M)):
+                return j
+            k = j  # the distance still falls beyond the window: follow it
 
     def _project(self, y: FloatArray, y_list: list[float], j: int) -> float:
         """Solve ``g(s) = 0`` near sample ``j``.

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.exceptions import PathDefinitionError, PathDomainError, ShapeError
-from pathtrack.paths._checks import as_floats
+from pathtrack.paths._checks import as_floats, check_position_system
 from pathtrack.paths._smoothstep import KeySchedule, increments
 from pathtrack.paths.base import PathCoordinates
 from pathtrack.robot.spaces import OperationalSpace, wrap_angle
@@ -55,13 +55,7 @@ class HeadingCoordinates(PathCoordinates):
         position: PathCoordinates,
         heading: float | tuple[npt.ArrayLike, npt.ArrayLike],
     ) -> None:
-        if not isinstance(position, PathCoordinates) or position.space is not (
-            OperationalSpace.PLANAR
-        ):
-            got = getattr(getattr(position, "space", None), "value", type(position).__name__)
-            raise PathDefinitionError(
-                f"position must be PathCoordinates in the 'planar' space, got {got!r}"
-            )
+        check_position_system(position, OperationalSpace.PLANAR)
         if isinstance(heading, tuple) and len(heading) == 2:
             s_keys, angles = heading
         elif isinstance(heading, numbers.Real):

@@ -36,9 +36,9 @@ import pinocchio as pin
 
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.exceptions import PathDefinitionError, PathDomainError, ShapeError
-from pathtrack.paths._checks import as_floats
+from pathtrack.paths._checks import as_floats, check_position_system
 from pathtrack.paths._smoothstep import KeySchedule
-from pathtrack.paths._so3 import as_rotation, cross, right_jacobian, right_jacobian_rate
+from pathtrack.paths._so3 import as_rotation, cross, right_jacobian_rate
 from pathtrack.paths.base import PathCoordinates
 from pathtrack.robot.spaces import OperationalSpace
 
@@ -151,13 +151,7 @@ class PoseCoordinates(PathCoordinates):
     """
 
     def __init__(self, position: PathCoordinates, orientation: DesiredOrientation) -> None:
-        if not isinstance(position, PathCoordinates) or position.space is not (
-            OperationalSpace.POSITION
-        ):
-            got = getattr(getattr(position, "space", None), "value", type(position).__name__)
-            raise PathDefinitionError(
-                f"position must be PathCoordinates in the 'position' space, got {got!r}"
-            )
+        check_position_system(position, OperationalSpace.POSITION)
         if not isinstance(orientation, DesiredOrientation):
             raise PathDefinitionError(
                 "orientation must be a ConstantOrientation or KeyOrientations, got "
@@ -226,7 +220,8 @@ class PoseCoordinates(PathCoordinates):
         J = np.zeros((6, 6))
         J[:3, :2] = J_pos[:, :2]
         J[:3, 5] = J_pos[:, 2]
-        J[3:, 2:5] = (R_d @ pin.exp3(np.array(e))) @ right_jacobian(e)
+        e_array = np.array(e)
+        J[3:, 2:5] = (R_d @ pin.exp3(e_array)) @ pin.Jexp3(e_array)
         J[3:, 5] = w_d
         return J
 
@@ -243,8 +238,9 @@ class PoseCoordinates(PathCoordinates):
         out = np.empty(6)
         out[:3] = self.position.drift(np.array(pos), np.array(pos_d))
         R_d, w_d, dw_d = self.orientation.evaluate(pos[2])
-        R = R_d @ pin.exp3(np.array(e))
-        omega_e = (R @ (right_jacobian(e) @ np.array(ed))).tolist()  # R J_r(e) ed
+        e_array = np.array(e)
+        R = R_d @ pin.exp3(e_array)
+        omega_e = (R @ (pin.Jexp3(e_array) @ np.array(ed))).tolist()  # R J_r(e) ed
         transport = cross((sd * w_d).tolist(), omega_e)  # sd w_d x (R J_r ed)
         rate = np.array(right_jacobian_rate(e, ed)) @ R.T  # R (J_r' ed)
         out[3:] = (sd * sd) * dw_d + np.array(transport) + rate

@@ -7,6 +7,7 @@ import pytest
 
 from pathtrack import OperationalSpace, PathDefinitionError, PathDomainError, ShapeError
 from pathtrack.paths import FrenetCurve
+from pathtrack.paths import _arclength as arclength
 from tests.unit.paths.cases import BEND_3D, HELIX_3D, S_CURVE_2D, SPIRAL_2D
 
 CURVES = {
@@ -45,6 +46,15 @@ def test_s_is_arc_length(curve):
     points = np.array([curve.path_point(v) for v in np.linspace(0.0, curve.length, 20001)])
     polyline = np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1))
     assert polyline == pytest.approx(curve.length, rel=1e-7)
+
+
+def test_max_curvature_bounds_the_curvature(curve):
+    # On the path at unit speed the drift is c''(s): its length is the curvature.
+    rate = np.zeros(curve.dim)
+    rate[-1] = 1.0
+    kappa = [np.linalg.norm(curve.drift(curve.desired(s), rate))
+             for s in np.linspace(0.0, curve.length, 4001)]
+    assert max(kappa) == pytest.approx(curve.max_curvature, rel=1e-3)
 
 
 def test_planar_normal_is_the_left_normal():
@@ -185,6 +195,13 @@ def test_a_stale_hint_still_finds_the_nearby_point():
 def test_bad_definitions(waypoints, kwargs, error, match):
     with pytest.raises(error, match=match):
         FrenetCurve(waypoints, **kwargs)
+
+
+def test_curves_that_cannot_reach_arc_length_accuracy_are_rejected(monkeypatch):
+    FrenetCurve(S_CURVE_2D)  # reaches ~1e-12 ...
+    monkeypatch.setattr(arclength, "SPEED_LIMIT", 1e-30)  # ... but not an impossible target
+    with pytest.raises(PathDefinitionError, match=r"cannot parameterise the curve by arc length"):
+        FrenetCurve(S_CURVE_2D)
 
 
 def test_bad_call_shapes_and_read_only_storage():

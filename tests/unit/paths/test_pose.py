@@ -18,7 +18,7 @@ from pathtrack.paths import (
     PoseCoordinates,
     StraightLine,
 )
-from pathtrack.paths._so3 import jacobian_coefficients, right_jacobian, right_jacobian_rate
+from pathtrack.paths._so3 import jacobian_coefficients, right_jacobian_rate
 from pathtrack.robot import difference
 from tests._finite_diff import assert_close, numerical_jacobian
 from tests.unit.paths.cases import BEND_3D
@@ -34,14 +34,22 @@ def _direction(k: int) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+def _right_jacobian(e: np.ndarray) -> np.ndarray:
+    """``I - a [e]x + b [e]x^2`` from the coefficients the drift is built on."""
+    a, b, _, _ = jacobian_coefficients(float(e @ e))
+    E = pin.skew(e)
+    return np.eye(3) - a * E + b * E @ E
+
+
 @pytest.mark.parametrize("angle", ANGLES)
-def test_right_jacobian_is_pinocchios_jexp3(angle):
+def test_jexp3_is_the_right_jacobian_with_our_coefficients(angle):
     e = angle * _direction(1)
-    np.testing.assert_allclose(right_jacobian(e), pin.Jexp3(e), rtol=0, atol=1e-12)
-    # ... which is the right Jacobian: Exp(e + de) = Exp(e) Exp(Jr de).
+    # Exp(e + de) = Exp(e) Exp(Jr de) to first order: pin.Jexp3 is the right Jacobian ...
     de = 1e-7 * _direction(2)
     moved = pin.log3(pin.exp3(e).T @ pin.exp3(e + de))
-    np.testing.assert_allclose(moved, right_jacobian(e) @ de, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(moved, pin.Jexp3(e) @ de, rtol=0, atol=1e-13)
+    # ... and it is the closed form whose rate right_jacobian_rate differentiates.
+    np.testing.assert_allclose(_right_jacobian(e), pin.Jexp3(e), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("angle", ANGLES)
@@ -61,7 +69,7 @@ def test_jacobian_coefficients_are_accurate_at_every_angle(angle):
 def test_right_jacobian_rate_matches_finite_differences(angle):
     e, ed = angle * _direction(3), 0.7 * _direction(4)
     h = 1e-6
-    numeric = (right_jacobian(e + h * ed) - right_jacobian(e - h * ed)) @ ed / (2 * h)
+    numeric = (pin.Jexp3(e + h * ed) - pin.Jexp3(e - h * ed)) @ ed / (2 * h)
     np.testing.assert_allclose(right_jacobian_rate(e, ed), numeric, rtol=0, atol=1e-9)
 
 
