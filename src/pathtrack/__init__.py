@@ -18,13 +18,32 @@ from pathtrack.exceptions import (
     SimulationDiverged,
     SolverError,
 )
-from pathtrack.paths import PathCoordinates, PolarCircle
+from pathtrack.paths import (
+    ConstantOrientation,
+    CylindricalCircle,
+    FrenetCurve,
+    HeadingCoordinates,
+    KeyOrientations,
+    PathCoordinates,
+    PolarCircle,
+    PoseCoordinates,
+    SphericalCircle,
+    StraightLine,
+)
 from pathtrack.robot import OperationalSpace, RobotModel, load_robot, robot_names
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ConfigError",
+    "ConstantOrientation",
+    "CylindricalCircle",
+    "FrenetCurve",
+    "HeadingCoordinates",
+    "KeyOrientations",
+    "PoseCoordinates",
+    "SphericalCircle",
+    "StraightLine",
     "InfeasiblePathError",
     "KinematicsError",
     "LimitsError",

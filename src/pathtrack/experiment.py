@@ -243,21 +243,15 @@ def _heading(value: Any) -> Any:
     return float(value)
 
 
-def _path_types() -> dict[str, Callable[[dict[str, Any]], PathCoordinates]]:
-    types: dict[str, Callable[[dict[str, Any]], PathCoordinates]] = {}
-    for key, cls_name in (("polar", "PolarCircle"), ("cylindrical", "CylindricalCircle"),
-                          ("spherical", "SphericalCircle"), ("line", "StraightLine"),
-                          ("frenet", "FrenetCurve")):
-        if hasattr(paths, cls_name):
-            types[key] = _constructor(getattr(paths, cls_name))
-    if hasattr(paths, "PoseCoordinates"):
-        types["pose"] = _nested("PoseCoordinates", _orientation)
-    if hasattr(paths, "HeadingCoordinates"):
-        types["heading"] = _nested("HeadingCoordinates", _heading)
-    return types
-
-
-PATH_TYPES = _path_types()
+PATH_TYPES: dict[str, Callable[[dict[str, Any]], PathCoordinates]] = {
+    "polar": _constructor(paths.PolarCircle),
+    "cylindrical": _constructor(paths.CylindricalCircle),
+    "spherical": _constructor(paths.SphericalCircle),
+    "line": _constructor(paths.StraightLine),
+    "frenet": _constructor(paths.FrenetCurve),
+    "pose": _nested("PoseCoordinates", _orientation),
+    "heading": _nested("HeadingCoordinates", _heading),
+}
 
 
 # ---------------------------------------------------------------------- helpers

@@ -65,21 +65,25 @@ def sdd_interval(
         interval empty if its torque ``M~x_i xdd`` leaves the box.
     """
     r = M_x @ xdd
-    lo_t = lower - r
-    hi_t = upper - r
-    scale = float(np.max(np.abs(m_s)))
+    lo_t = (lower - r).tolist()
+    hi_t = (upper - r).tolist()
+    sigmas = m_s.tolist()
+    scale = max(abs(v) for v in sigmas)
     tiny = 1e-12 * scale if scale > 0 else 1e-300
     lo, hi = -math.inf, math.inf
-    for k in range(m_s.size):
-        sigma = m_s[k]
+    for sigma, a, b in zip(sigmas, lo_t, hi_t):
         if sigma > tiny:
-            lo = max(lo, lo_t[k] / sigma)
-            hi = min(hi, hi_t[k] / sigma)
+            a, b = a / sigma, b / sigma
         elif sigma < -tiny:
-            lo = max(lo, hi_t[k] / sigma)
-            hi = min(hi, lo_t[k] / sigma)
-        elif lo_t[k] > 0 or hi_t[k] < 0:
-            return math.inf, -math.inf
+            a, b = b / sigma, a / sigma
+        else:
+            if a > 0 or b < 0:
+                return math.inf, -math.inf
+            continue
+        if a > lo:
+            lo = a
+        if b < hi:
+            hi = b
     return lo, hi
 
 
