@@ -164,6 +164,21 @@ class PoseCoordinates(PathCoordinates):
         self.s_range = position.s_range
         self.s_unit = position.s_unit
         self.s_domain = position.s_domain
+        # (e, s) of the last evaluation and its (R_d, w_d, dw_d, R, J_r): the control
+        # loop calls to_path, jacobian and drift at the same p, and these terms
+        # (orientation schedule, Exp3, Jexp3) are most of their cost.
+        self._cache_key: tuple[float, ...] | None = None
+        self._cache: tuple[FloatArray, ...] = ()
+
+    def _terms(self, e: list[float], s: float) -> tuple[FloatArray, ...]:
+        """Return ``(R_d, w_d, dw_d, R, J_r(e))`` at ``(e, s)``, reusing the last call's."""
+        key = (e[0], e[1], e[2], s)
+        if key != self._cache_key:
+            R_d, w_d, dw_d = self.orientation.evaluate(s)
+            e_array = np.array(e)
+            self._cache = (R_d, w_d, dw_d, R_d @ pin.exp3(e_array), pin.Jexp3(e_array))
+            self._cache_key = key
+        return self._cache
 
     def _split(self, p: npt.ArrayLike, name: str) -> tuple[list[float], list[float]]:
         """Return ``[x0, x1, s]`` (position system) and ``e`` of ``p``, as floats."""
@@ -204,8 +219,12 @@ class PoseCoordinates(PathCoordinates):
             raise ShapeError(f"the quaternion of y must be non-zero, got {q.tolist()}")
         R = pin.Quaternion(q / norm).matrix()
         x0, x1, s = self.position.to_path(np.array(v[:3]), s_hint).tolist()
-        e = pin.log3(self.orientation.evaluate(s)[0].T @ R).tolist()
+        R_d, w_d, dw_d = self.orientation.evaluate(s)
+        e_array = pin.log3(R_d.T @ R)
+        e = e_array.tolist()
         self._check_angle(e, s)
+        self._cache_key = (e[0], e[1], e[2], s)
+        self._cache = (R_d, w_d, dw_d, R_d @ pin.exp3(e_array), pin.Jexp3(e_array))
         return np.array([x0, x1, e[0], e[1], e[2], s])
 
     def jacobian(self, p: FloatArray) -> FloatArray:
@@ -216,12 +235,11 @@ class PoseCoordinates(PathCoordinates):
         """
         pos, e = self._split(p, "path coordinates p")
         J_pos = self.position.jacobian(np.array(pos))
-        R_d, w_d, _ = self.orientation.evaluate(pos[2])
+        _, w_d, _, R, J_r = self._terms(e, pos[2])
         J = np.zeros((6, 6))
         J[:3, :2] = J_pos[:, :2]
         J[:3, 5] = J_pos[:, 2]
-        e_array = np.array(e)
-        J[3:, 2:5] = (R_d @ pin.exp3(e_array)) @ pin.Jexp3(e_array)
+        J[3:, 2:5] = R @ J_r
         J[3:, 5] = w_d
         return J
 
@@ -237,10 +255,8 @@ class PoseCoordinates(PathCoordinates):
         sd = pos_d[2]
         out = np.empty(6)
         out[:3] = self.position.drift(np.array(pos), np.array(pos_d))
-        R_d, w_d, dw_d = self.orientation.evaluate(pos[2])
-        e_array = np.array(e)
-        R = R_d @ pin.exp3(e_array)
-        omega_e = (R @ (pin.Jexp3(e_array) @ np.array(ed))).tolist()  # R J_r(e) ed
+        _, w_d, dw_d, R, J_r = self._terms(e, pos[2])
+        omega_e = (R @ (J_r @ np.array(ed))).tolist()  # R J_r(e) ed
         transport = cross((sd * w_d).tolist(), omega_e)  # sd w_d x (R J_r ed)
         rate = np.array(right_jacobian_rate(e, ed)) @ R.T  # R (J_r' ed)
         out[3:] = (sd * sd) * dw_d + np.array(transport) + rate
