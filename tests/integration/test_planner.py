@@ -102,3 +102,26 @@ def test_looser_limits_never_give_a_longer_duration(scale_a, scale_b):
         plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=200)).plan(experiment.q_start)
         durations.append(plan.duration)
     assert durations[1] <= durations[0] * (1 + 1e-9)
+
+
+def test_optional_joint_velocity_and_acceleration_limits_hold():
+    experiment = load_experiment("paper")
+    robot = experiment.robot
+    dynamics = PathDynamics(robot, experiment.coords)
+    free = MinTimePlanner(dynamics, PlannerSettings(grid_points=500)).plan(experiment.q_start)
+    jp = free.joint_path
+    v_free = np.max(np.abs(jp.dq) * np.sqrt(free.profile.x)[:, None], axis=0)
+    # URDF velocity limits are 50 rad/s (not binding); ask for 60 % of the free plan's peak
+    amax = (100.0, 150.0)
+    settings_ = PlannerSettings(grid_points=500, velocity_limits=tuple(0.6 * v_free),
+                                acceleration_limits=amax)
+    plan = MinTimePlanner(dynamics, settings_).plan(experiment.q_start)
+    sd = np.sqrt(plan.profile.x)
+    v = np.abs(plan.joint_path.dq) * sd[:, None]
+    assert np.all(v <= 0.6 * v_free * (1 + 1e-9))
+    u = np.asarray(plan.profile.u)
+    for i in (0, 1):  # both ends of every segment: |q' u + q'' x| <= amax
+        acc = plan.joint_path.dq[i:len(u) + i] * u[:, None] + plan.joint_path.ddq[i:len(u) + i] * (
+            plan.profile.x[i:len(u) + i][:, None])
+        assert np.all(np.abs(acc) <= np.asarray(amax) * (1 + 1e-9))
+    assert plan.duration > free.duration * 1.05

@@ -72,7 +72,8 @@ class PlannerSettings:
     Attributes:
         grid_points: Number N of grid segments (N + 1 nodes, uniform in s).
         torque_scale: Plan with this fraction of the torque limits, in (0, 1].
-        velocity_limits: Also keep ``|qd_k|`` within the URDF's velocity limits.
+        velocity_limits: Also keep ``|qd_k|`` within limits: True for the URDF's,
+            or the limits themselves, shape ``(nv,)``, in [rad/s].
         acceleration_limits: Optional ``|qdd_k|`` limits, shape ``(nv,)``, in [rad/s^2].
         interior_margin: Tighten the node limits by the estimated torque bulge
             inside the segments (see the module docstring); True by default.
@@ -80,7 +81,7 @@ class PlannerSettings:
 
     grid_points: int = 1000
     torque_scale: float = 1.0
-    velocity_limits: bool = False
+    velocity_limits: bool | tuple[float, ...] = False
     acceleration_limits: tuple[float, ...] | None = None
     interior_margin: bool = True
 
@@ -203,9 +204,14 @@ class MinTimePlanner:
                                 names=acc_names)
 
     def _velocity_curve(self, joint_path: JointPath) -> FloatArray | None:
-        if not self.settings.velocity_limits:
+        limits = self.settings.velocity_limits
+        if limits is False:
             return None
-        vmax = np.asarray(self.dynamics.robot.model.velocityLimit, dtype=float)
+        robot = self.dynamics.robot
+        vmax = np.asarray(robot.model.velocityLimit if limits is True else limits, dtype=float)
+        if vmax.shape != (robot.nv,) or np.any(vmax <= 0):
+            raise LimitsError(f"velocity limits must be positive with shape ({robot.nv},), "
+                              f"got {vmax}")
         with np.errstate(divide="ignore"):
             ratio = (vmax[None, :] / np.abs(joint_path.dq)) ** 2  # (N+1, nv)
         return np.min(ratio, axis=1)
