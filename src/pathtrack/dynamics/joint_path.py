@@ -102,11 +102,11 @@ def solve_ik_point(
     residual = math.inf
     lam2 = settings.damping**2
     for _ in range(settings.max_iterations):
-        error = difference(space, robot.operational_point(q, space), target)
+        y, J2 = robot.tool_point_and_jacobian(q, space)
+        error = difference(space, y, target)
         residual = float(np.max(np.abs(error)))
         if residual <= settings.tolerance:
             return q
-        J2 = robot.tool_jacobian(q, space)
         if damped:
             step = J2.T @ np.linalg.solve(J2 @ J2.T + lam2 * np.eye(J2.shape[0]), error)
         else:

@@ -174,10 +174,9 @@ class PathDynamics:
 
     def path_jacobian(self, q: FloatArray, s_hint: float | None) -> tuple[FloatArray, FloatArray]:
         """Return ``(p, J)`` at ``q``: path coordinates (m,) and ``dp/dtheta`` (m, nv)."""
-        y = self.robot.operational_point(q, self.space)
+        y, J2 = self.robot.tool_point_and_jacobian(q, self.space)
         p = self.coords.to_path(y, s_hint)
-        J2 = self.robot.tool_jacobian(q, self.space)
-        return p, np.linalg.solve(self.coords.jacobian(p), J2)
+        return p, inv(self.coords.jacobian(p)) @ J2
 
     def joint_derivatives(self, q: FloatArray, s: float) -> tuple[FloatArray, FloatArray]:
         """Return ``(q', q'')``, the first two derivatives of the joint path in ``s``.

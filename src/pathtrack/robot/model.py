@@ -266,6 +266,13 @@ class RobotModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         return pin.SE3(self.data.oMf[self.tool_frame_id])
 
+    def tool_point_and_jacobian(
+        self, q: FloatArray, space: OperationalSpace
+    ) -> tuple[FloatArray, FloatArray]:
+        """Return ``y(q)`` and ``J2(q)`` from one kinematics pass (for Newton's method)."""
+        J6 = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, _LWA)
+        return _operational_point(self.data.oMf[self.tool_frame_id], space), J6[_ROWS[space]]
+
     def tool_jacobian(self, q: FloatArray, space: OperationalSpace) -> FloatArray:
         """Return ``J2 = dy/dq`` in ``space``, shape ``(m, nv)``."""
         J6 = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, _LWA)
