@@ -71,7 +71,7 @@ def sdd_interval(
     scale = max(abs(v) for v in sigmas)
     tiny = 1e-12 * scale if scale > 0 else 1e-300
     lo, hi = -math.inf, math.inf
-    for sigma, a, b in zip(sigmas, lo_t, hi_t):
+    for sigma, a, b in zip(sigmas, lo_t, hi_t, strict=True):
         if sigma > tiny:
             a, b = a / sigma, b / sigma
         elif sigma < -tiny:

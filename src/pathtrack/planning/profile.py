@@ -287,16 +287,23 @@ class PathProfile:
             ProfileFileError: If the file is not a saved profile.
         """
         try:
-            with np.load(path, allow_pickle=False) as data:
-                if not isinstance(data, np.lib.npyio.NpzFile):
-                    raise ProfileFileError(f"{os.fspath(path)!r} is a .npy array, not a profile")
-                contents = {key: data[key] for key in data.files}
+            data = np.load(path, allow_pickle=False)
         except FileNotFoundError:
             raise
         except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
             raise ProfileFileError(
                 f"{os.fspath(path)!r} is not a PathProfile .npz file: {exc}"
             ) from exc
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ProfileFileError(
+                f"{os.fspath(path)!r} is not a PathProfile .npz file: it holds one array"
+            )
+        try:
+            contents = {key: data[key] for key in data.files}
+        except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+            raise ProfileFileError(f"{os.fspath(path)!r} is a damaged .npz file: {exc}") from exc
+        finally:
+            data.close()
         fmt = contents.get("format")
         if fmt is None or str(fmt) != _FORMAT:
             raise ProfileFileError(

@@ -29,8 +29,17 @@ Pham and Pham 2018):
    that keeps ``x_{i+1}`` in ``K_{i+1}`` (max acceleration until the envelope,
    then along it). This greedy choice maximises every ``x_i`` -- hence gives the
    minimum time ``sum 2 h_i / (sqrt(x_i) + sqrt(x_{i+1}))`` -- whenever
-   ``x + 2 h u_max(x)`` increases with ``x``, which holds on all but very
-   coarse grids.
+   ``x + 2 h u_max(x)`` increases with ``x`` at the active limit, which holds
+   on all but very coarse grids and the nodes next to zero-inertia points.
+   Where it falls steeply instead (``d x_{i+1} / d x_i < -1``: a tiny
+   ``coef_u``) the pass lowers ``x_i`` within its reachable range to the point
+   that maximises ``x_i + x_{i+1}`` (a plain greedy pass, such as toppra's,
+   loses time there and on coarse grids can even stop: ``sd = 0`` at both ends
+   of a segment). If such a stop remains although the limits allow motion, the
+   solve is repeated with a small lower bound on ``x`` at that node. The
+   profile's ``metadata["non_monotone_stages"]`` counts the stages where the
+   active limit still decreases with ``x_i`` (only there can the profile be
+   slower than the discrete optimum).
 
 Each stage is a two-variable LP whose feasible ``x`` is an intersection of
 half-lines; everything that does not depend on the pass is computed for all
@@ -47,8 +56,17 @@ import numpy as np
 import numpy.typing as npt
 
 from pathtrack.arrays import FloatArray
-from pathtrack.exceptions import InfeasiblePathError, LimitsError, ShapeError
-from pathtrack.planning._lp2 import Rows, UpperEnd, lower_end, upper_end
+from pathtrack.exceptions import InfeasiblePathError, LimitsError
+from pathtrack.planning._lp2 import lower_end, upper_end
+from pathtrack.planning._passes import _backward, _forward, _general_step
+from pathtrack.planning._tables import (
+    X_RTOL,
+    _node_ranges,
+    _node_rows,
+    _Problem,
+    _raise,
+    _stages,
+)
 from pathtrack.planning.constraints import PathInequalities
 from pathtrack.planning.profile import PathProfile
 
@@ -59,481 +77,6 @@ __all__ = [
     "node_times",
     "solve_topp",
 ]
-
-#: A coefficient of ``u`` below this fraction of its row's largest one is zero.
-SNAP = 1e-12
-#: Relative slack accepted when comparing x values (rounding only).
-X_RTOL = 1e-9
-
-
-# --------------------------------------------------------------------------- problem
-@dataclasses.dataclass
-class _Problem:
-    s: FloatArray  # (N+1,)
-    h: FloatArray  # (N,)
-    A: FloatArray  # (N+1, k)
-    B: FloatArray  # (N+1, k)
-    L: FloatArray  # (N+1, k)
-    U: FloatArray  # (N+1, k)
-    xmax: FloatArray  # (N+1,)
-    names: tuple[str, ...]
-
-    @property
-    def N(self) -> int:
-        return self.h.size
-
-    @property
-    def k(self) -> int:
-        return self.A.shape[1]
-
-    @classmethod
-    def build(
-        cls, s: npt.ArrayLike, constraints: PathInequalities, x_max: npt.ArrayLike | None
-    ) -> _Problem:
-        if not isinstance(constraints, PathInequalities):
-            raise TypeError(
-                f"constraints must be a PathInequalities, got {type(constraints).__name__}"
-            )
-        grid = np.array(s, dtype=float)
-        n = constraints.n_nodes
-        if grid.shape != (n,):
-            raise ShapeError(
-                f"grid s must have shape ({n},) like the constraints' nodes, got {grid.shape}"
-            )
-        if not np.all(np.isfinite(grid)):
-            raise ShapeError("grid s must be finite")
-        h = np.diff(grid)
-        if not np.all(h > 0):
-            i = int(np.flatnonzero(~(h > 0))[0])
-            raise ShapeError(
-                f"grid s must be strictly increasing, got s[{i}] = {grid[i]} >= "
-                f"s[{i + 1}] = {grid[i + 1]}"
-            )
-        if x_max is None:
-            xmax = np.full(n, np.inf)
-        else:
-            xmax = np.array(np.broadcast_to(np.asarray(x_max, dtype=float), (n,)))
-            if np.any(np.isnan(xmax)) or np.any(xmax < 0):
-                raise ShapeError(f"x_max must be >= 0 (inf allowed), got min {np.min(xmax)}")
-        A = np.array(constraints.coef_u)
-        col = np.abs(A).max(axis=0, initial=0.0)
-        A[np.abs(A) <= SNAP * col] = 0.0
-        return cls(
-            grid,
-            h,
-            A,
-            np.array(constraints.coef_x),
-            np.array(constraints.lower),
-            np.array(constraints.upper),
-            xmax,
-            constraints.row_names,
-        )
-
-    def rest_ok(self) -> np.ndarray:
-        """(N+1,) True where u = 0, x = 0 satisfies every row of the node."""
-        return np.all((self.L <= 0) & (self.U >= 0), axis=1)
-
-
-def _row_desc(prob: _Problem, node: int, j: int) -> str:
-    """Describe row ``j`` (or ``x_max`` for ``j == k``) of node ``node``."""
-    if j >= prob.k:
-        return f"x_max[{node}] = {prob.xmax[node]:.6g}"
-    return (
-        f"'{prob.names[j]}' at s = {prob.s[node]:.6g}: {prob.A[node, j]:.6g} sdd "
-        f"+ {prob.B[node, j]:.6g} sd^2 in [{prob.L[node, j]:.6g}, {prob.U[node, j]:.6g}]"
-    )
-
-
-def _pick(prob: _Problem, items: list[tuple[int, int]]) -> tuple[int, int] | None:
-    """Choose the row to blame among (node, row) items: rest-violating rows first."""
-    real = [(n, j) for n, j in items if j < prob.k]
-    for n, j in real:
-        if prob.L[n, j] > 0 or prob.U[n, j] < 0:
-            return n, j
-    if real:
-        return real[0]
-    return items[0] if items else None
-
-
-def _raise(prob: _Problem, where: int, what: str, items: list[tuple[int, int]]) -> None:
-    items = list(dict.fromkeys(items))
-    chosen = _pick(prob, items)
-    joint = None
-    if chosen is not None:
-        joint = prob.names[chosen[1]] if chosen[1] < prob.k else "x_max"
-    rows = "; ".join(_row_desc(prob, n, j) for n, j in items) or "no row identified"
-    raise InfeasiblePathError(
-        f"infeasible path at s = {prob.s[where]:.6g} (node {where}): {what}. "
-        f"Limiting: {rows}",
-        s=float(prob.s[where]),
-        s_index=int(where),
-        joint=joint,
-    )
-
-
-# --------------------------------------------------------------------------- nodes
-def _node_rows(prob: _Problem) -> Rows:
-    n = prob.N + 1
-    zero, one = np.zeros((n, 1)), np.ones((n, 1))
-    return Rows.normalised(
-        np.hstack([prob.A, zero]),
-        np.hstack([prob.B, one]),
-        np.hstack([prob.L, zero]),
-        np.hstack([prob.U, prob.xmax[:, None]]),
-    )
-
-
-def _node_ranges(prob: _Problem) -> tuple[FloatArray, FloatArray]:
-    """Admissible x interval per node, eq (14): (x_mvc_lo, x_mvc); raise where empty."""
-    rows = _node_rows(prob)
-    n = prob.N + 1
-    hi = upper_end(rows)
-    # Where u = 0, x = 0 is admissible the lower end is 0; elsewhere solve for it.
-    x_lo = np.zeros(n)
-    empty = hi.empty.copy()
-    lo_pair = np.full((n, 3), -1, dtype=np.intp)
-    need = np.flatnonzero(~prob.rest_ok() & ~empty)
-    if need.size:
-        lo = lower_end(rows.take(need), np.zeros(need.size))
-        x_lo[need] = np.maximum(lo.w, 0.0)
-        empty[need] |= lo.empty | (lo.w > hi.w[need] * (1 + X_RTOL) + 1e-300)
-        lo_pair[need, :2] = lo.pair
-        lo_pair[need, 2] = lo.w_row
-    if empty.any():
-        i = int(np.flatnonzero(empty)[0])
-        items = [(i, int(j)) for j in (*hi.pair[i], hi.w_row[i], *lo_pair[i])]
-        _raise(prob, i, "no path acceleration satisfies the limits here", [
-            it for it in items if it[1] >= 0
-        ])
-    return x_lo, hi.w
-
-
-# --------------------------------------------------------------------------- stages
-@dataclasses.dataclass
-class _Stages:
-    """Per-segment tables for the two passes (stage i = segment [s_i, s_{i+1}])."""
-
-    rows: Rows  # (N, 2k+2) stage rows in (u, x_i), normalised
-    hi: UpperEnd  # stage x range, upper end
-    x_hi: FloatArray  # (N,) max x_i with a feasible u_i
-    x_lo: FloatArray  # (N,) min x_i with a feasible u_i
-    lo_pairs: np.ndarray  # (N, 3) rows that set x_lo (pair and w-only row, -1 if none)
-    origin_ok: np.ndarray  # (N,) (x_i, u_i) = (0, 0) feasible
-    cap: FloatArray  # (N,) min(x_hi, F_-(0))
-    Q: FloatArray  # (N, 2k) slope of the line rows, -alpha / b
-    Pl: FloatArray  # (N, 2k) intercept with the lower bound, 2 h l / b
-    Pr: FloatArray  # (N, 2k) intercept with the upper bound, 2 h r / b
-    fp: np.ndarray  # masks (N, 2k): F+ (x <= Pl + Q hi), G- (x >= Pl + Q hi),
-    gm: np.ndarray  # F- (x <= Pr + Q lo), G+ (x >= Pr + Q lo)
-    fm: np.ndarray
-    gp: np.ndarray
-    y_lo: FloatArray  # (N,) bounds on x_{i+1} from rows that do not involve x_i
-    y_hi: FloatArray
-    y_lo_row: np.ndarray
-    y_hi_row: np.ndarray
-    hi_range: FloatArray  # (N,) bound on the upper end of K_{i+1}
-    fw: np.ndarray  # (N, 2k) forward lines u_i <= pf + qf x_i
-    pf: FloatArray
-    qf: FloatArray
-
-    def node_of(self, j: int, i: int) -> tuple[int, int]:
-        """Map stage row ``j`` of stage ``i`` to (node, node row)."""
-        return _stage_node(j, i, (self.rows.a.shape[1] - 2) // 2)
-
-
-def _stage_node(j: int, i: int, k: int) -> tuple[int, int]:
-    """Map stage row ``j`` of stage ``i`` to (node, node row); the x_max rows map to row k."""
-    if j < k:
-        return i, j
-    if j < 2 * k:
-        return i + 1, j - k
-    return (i, k) if j == 2 * k else (i + 1, k)
-
-
-def _stages(prob: _Problem, x_mvc: FloatArray, x_mvc_lo: FloatArray) -> _Stages:
-    N, k = prob.N, prob.k
-    A, B, L, U, xmax = prob.A, prob.B, prob.L, prob.U, prob.xmax
-    h2 = 2.0 * prob.h[:, None]  # (N, 1)
-    a_next = A[1:] + h2 * B[1:]
-    a_next[np.abs(a_next) <= SNAP * (np.abs(A[1:]) + h2 * np.abs(B[1:]))] = 0.0
-    rows = Rows.normalised(
-        np.hstack([A[:-1], a_next, np.zeros((N, 1)), h2]),
-        np.hstack([B[:-1], B[1:], np.ones((N, 2))]),
-        np.hstack([L[:-1], L[1:], np.zeros((N, 2))]),
-        np.hstack([U[:-1], U[1:], xmax[:-1, None], xmax[1:, None]]),
-    )
-    hi = upper_end(rows, x_mvc[:-1])
-    rest = prob.rest_ok()
-    origin_ok = rest[:-1] & rest[1:]
-    x_lo = np.zeros(N)
-    empty = hi.empty.copy()
-    lo_pairs = np.full((N, 3), -1, dtype=np.intp)
-    need = np.flatnonzero(~origin_ok & ~empty)
-    if need.size:
-        lo = lower_end(rows.take(need), x_mvc_lo[:-1][need])
-        x_lo[need] = np.maximum(lo.w, 0.0)
-        empty[need] |= lo.empty | (lo.w > hi.w[need] * (1 + X_RTOL) + 1e-300)
-        lo_pairs[need, :2] = lo.pair
-        lo_pairs[need, 2] = lo.w_row
-    if empty.any():
-        i = int(np.flatnonzero(empty)[0])
-        st_rows = [int(j) for j in (*hi.pair[i], *lo_pairs[i], hi.w_row[i]) if j >= 0]
-        _raise(
-            prob,
-            i,
-            f"no constant path acceleration on [{prob.s[i]:.6g}, {prob.s[i + 1]:.6g}] "
-            "satisfies the limits at both ends",
-            [_stage_node(j, i, k) for j in st_rows],
-        )
-
-    # Lines of the backward pass: x_i bounds from one row and the next K-interval.
-    al, be = rows.a[:, : 2 * k], rows.b[:, : 2 * k]
-    lo_b, up_b = rows.l[:, : 2 * k], rows.r[:, : 2 * k]
-    bb = h2 * be - al
-    bb[np.abs(bb) <= SNAP * (al + h2 * np.abs(be))] = 0.0
-    line = (al > 0) & (bb != 0)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        bs = np.where(line, bb, 1.0)
-        Q = np.where(line, -al / bs, 0.0)
-        Pl = np.where(line & np.isfinite(lo_b), h2 * lo_b / bs, 0.0)
-        Pr = np.where(line & np.isfinite(up_b), h2 * up_b / bs, 0.0)
-        fin_l, fin_r = np.isfinite(lo_b), np.isfinite(up_b)
-        fp = line & (bb < 0) & fin_l
-        gm = line & (bb > 0) & fin_l
-        fm = line & (bb > 0) & fin_r
-        gp = line & (bb < 0) & fin_r
-        # Rows with b == 0 bound x_{i+1} only: 2 h l / alpha <= x_{i+1} <= 2 h r / alpha.
-        yrow = (al > 0) & (bb == 0)
-        a_s = np.where(yrow, al, 1.0)
-        ylo_all = np.where(yrow & fin_l, h2 * lo_b / a_s, -np.inf)
-        yhi_all = np.where(yrow & fin_r, h2 * up_b / a_s, np.inf)
-        # Forward pass: u_i <= (r - beta x_i) / alpha over all rows with alpha > 0.
-        fw = (al > 0) & fin_r
-        af = np.where(fw, al, 1.0)
-        pf = np.where(fw, up_b / af, 0.0)
-        qf = np.where(fw, -be / af, 0.0)
-    y_lo_row = ylo_all.argmax(axis=1) if k else np.zeros(N, dtype=np.intp)
-    y_hi_row = yhi_all.argmin(axis=1) if k else np.zeros(N, dtype=np.intp)
-    ar = np.arange(N)
-    y_lo = np.maximum(ylo_all[ar, y_lo_row], 0.0) if k else np.zeros(N)
-    y_hi = np.minimum(yhi_all[ar, y_hi_row], xmax[1:]) if k else xmax[1:].copy()
-    fm0 = np.where(fm, Pr, np.inf).min(axis=1, initial=np.inf)
-    cap = np.minimum(hi.w, fm0)
-    # K_{i+1} upper ends lie in [0, cap[i+1]] (the last one is x_end, set by the caller).
-    hi_range = np.append(cap[1:], np.inf)
-    return _Stages(
-        rows, hi, hi.w, x_lo, lo_pairs, origin_ok, cap, Q, Pl, Pr, fp, gm, fm, gp,
-        y_lo, y_hi, y_lo_row, y_hi_row, hi_range, fw, pf, qf,
-    )  # fmt: skip
-
-
-class _Lines:
-    """Lines ``P + Q z`` per stage, with a small candidate subset for the pass.
-
-    A pass takes the minimum over the candidates only (plain floats): the two
-    lines lowest at the ends of the stage's range of ``z`` (``P1, Q1`` and
-    ``P2, Q2``, equal when one line is lowest at both) plus any ``extra`` ones.
-    The result is then checked against all lines at once with numpy; every
-    line that undercuts the candidates is added to ``extra`` and the pass is
-    repeated from the first wrong stage. The answer is therefore the exact
-    minimum over all lines, while a pass step usually evaluates two lines.
-    """
-
-    def __init__(self, mask: np.ndarray, P: FloatArray, Q: FloatArray, z0, z1) -> None:
-        self.mask, self.P, self.Q = mask, P, Q
-        n, m = mask.shape
-        self.extra: list[list[tuple[float, float]] | None] = [None] * n
-        if m == 0:
-            self.P1 = self.P2 = [np.inf] * n
-            self.Q1 = self.Q2 = [0.0] * n
-            return
-        z1f = np.where(np.isfinite(z1), z1, z0)
-        ar = np.arange(n)
-        has = mask.any(axis=1)
-        out = []
-        for z in (z0, z1f):
-            j = np.where(mask, P + Q * z[:, None], np.inf).argmin(axis=1)
-            out.append(np.where(has, P[ar, j], np.inf).tolist())
-            out.append(np.where(has, Q[ar, j], 0.0).tolist())
-        self.P1, self.Q1, self.P2, self.Q2 = out
-
-    def minimum(self, z: FloatArray) -> tuple[FloatArray, np.ndarray]:
-        """Exact ``min_j P_ij + Q_ij z_i`` over all lines (inf if none) and its argmin."""
-        if self.mask.shape[1] == 0:
-            return np.full(z.size, np.inf), np.zeros(z.size, dtype=np.intp)
-        with np.errstate(invalid="ignore"):
-            vals = np.where(self.mask, self.P + self.Q * z[:, None], np.inf)
-        j = vals.argmin(axis=1)
-        return vals[np.arange(z.size), j], j
-
-    def add(self, rows: npt.ArrayLike, cols: npt.ArrayLike) -> None:
-        """Add the lines ``(rows, cols)`` to the candidates."""
-        rows, cols = np.asarray(rows), np.asarray(cols)
-        extra = self.extra
-        for i, p, q in zip(
-            rows.tolist(), self.P[rows, cols].tolist(), self.Q[rows, cols].tolist(), strict=True
-        ):
-            if extra[i] is None:
-                extra[i] = [(p, q)]
-            else:
-                extra[i].append((p, q))
-
-
-#: Repeats of a pass before it falls back to all lines at every stage.
-_MAX_ROUNDS = 30
-
-
-# --------------------------------------------------------------------------- passes
-def _general_step(
-    st: _Stages, i: int, lo: float, hi: float
-) -> tuple[float, float, list[int], list[int], str]:
-    """K_i from K_{i+1} = [lo, hi] with all four line families (numpy, slower).
-
-    Returns (x_lo, x_hi, upper-binding stage rows, lower-binding stage rows, failure text).
-    """
-    fail = ""
-    if hi < st.y_lo[i] * (1 - X_RTOL) - 1e-300:
-        fail = (
-            f"every admissible motion on the segment ends above the controllable "
-            f"sd^2 = {hi:.6g} of the next node"
-        )
-        return 0.0, -1.0, [int(st.y_lo_row[i])], [], fail
-    if lo > st.y_hi[i] * (1 + X_RTOL) + 1e-300:
-        fail = (
-            f"no admissible motion on the segment reaches the controllable "
-            f"sd^2 >= {lo:.6g} of the next node"
-        )
-        return 0.0, -1.0, [int(st.y_hi_row[i])], [], fail
-    Q, Pl, Pr = st.Q[i], st.Pl[i], st.Pr[i]
-    at_hi = Pl + Q * hi
-    at_lo = Pr + Q * lo
-    ups = np.concatenate([[st.x_hi[i]], np.where(st.fp[i], at_hi, np.inf),
-                          np.where(st.fm[i], at_lo, np.inf)])  # fmt: skip
-    lows = np.concatenate([[st.x_lo[i]], np.where(st.gm[i], at_hi, -np.inf),
-                           np.where(st.gp[i], at_lo, -np.inf)])  # fmt: skip
-    ju, jl = int(ups.argmin()), int(lows.argmax())
-    x_hi, x_lo = float(ups[ju]), max(float(lows[jl]), 0.0)
-    m = Q.size
-    up_rows = [int(j) for j in st.hi.pair[i] if j >= 0] if ju == 0 else [(ju - 1) % m]
-    low_rows = [int(j) for j in st.lo_pairs[i] if j >= 0] if jl == 0 else [(jl - 1) % m]
-    if x_lo > x_hi * (1 + X_RTOL) + 1e-300:
-        fail = "the controllable set of the next node cannot be reached from here"
-    return min(x_lo, x_hi), x_hi, up_rows, low_rows, fail
-
-
-def _backward(prob: _Problem, st: _Stages, x_end: float) -> tuple[FloatArray, FloatArray]:
-    """Controllable sets K_i = [KL_i, KU_i] from K_N = {x_end}."""
-    N = prob.N
-    KU = [0.0] * (N + 1)
-    KL = [0.0] * (N + 1)
-    KU[N] = KL[N] = x_end
-    cap = st.cap.tolist()
-    fast = st.origin_ok.tolist()
-    z1 = st.hi_range.copy()
-    z1[-1] = x_end
-    lines = _Lines(st.fp, st.Pl, st.Q, np.zeros(N), z1)
-    used_fast = [False] * N
-    start = N - 1
-    for rnd in range(_MAX_ROUNDS + 1):
-        if rnd == _MAX_ROUNDS:  # give every stage all its lines
-            lines.add(*np.nonzero(lines.mask))
-        P1, Q1, P2, Q2, extra = lines.P1, lines.Q1, lines.P2, lines.Q2, lines.extra
-        ku, kl = KU[start + 1], KL[start + 1]
-        for i in range(start, -1, -1):
-            if kl == 0.0 and fast[i]:
-                v = cap[i]
-                w = P1[i] + Q1[i] * ku
-                if w < v:
-                    v = w
-                w = P2[i] + Q2[i] * ku
-                if w < v:
-                    v = w
-                ex = extra[i]
-                if ex is not None:
-                    for p, q in ex:
-                        w = p + q * ku
-                        if w < v:
-                            v = w
-                ku = v if v > 0.0 else 0.0
-                KU[i] = ku
-                KL[i] = 0.0
-                used_fast[i] = True
-            else:
-                kl, ku, up_rows, low_rows, fail = _general_step(st, i, kl, ku)
-                if fail:
-                    _raise(prob, i, fail, [st.node_of(j, i) for j in (*up_rows, *low_rows)])
-                KU[i], KL[i] = ku, kl
-                used_fast[i] = False
-        ku_arr = np.array(KU)
-        vmin, jmin = lines.minimum(ku_arr[1:])
-        expect = np.maximum(np.minimum(st.cap, vmin), 0.0)
-        bad = np.flatnonzero(np.array(used_fast) & (expect < ku_arr[:-1]))
-        if bad.size == 0:
-            return np.array(KL), ku_arr
-        lines.add(bad, jmin[bad])
-        start = int(bad[-1])
-    raise AssertionError("backward pass did not settle")  # pragma: no cover
-
-
-def _forward(
-    st: _Stages, h: FloatArray, KL: FloatArray, KU: FloatArray, x0: float
-) -> tuple[FloatArray, int]:
-    """Greedy pass: largest admissible u_i keeping x_{i+1} in K_{i+1}.
-
-    Returns x and the number of stages where the active limit makes
-    ``x_i + 2 h u_max(x_i)`` decrease with ``x_i`` (there the greedy choice may
-    be slightly slower than the discrete optimum; refine the grid).
-    """
-    N = h.size
-    h2a = 2.0 * h
-    inva = 0.5 / h
-    h2, inv = h2a.tolist(), inva.tolist()
-    ku_l, kl_l = KU.tolist(), KL.tolist()
-    lines = _Lines(st.fw, st.pf, st.qf, KL[:-1], KU[:-1])
-    X = [0.0] * (N + 1)
-    X[0] = x0
-    start = 0
-    for rnd in range(_MAX_ROUNDS + 1):
-        if rnd == _MAX_ROUNDS:
-            lines.add(*np.nonzero(lines.mask))
-        P1, Q1, P2, Q2, extra = lines.P1, lines.Q1, lines.P2, lines.Q2, lines.extra
-        x = X[start]
-        for i in range(start, N):
-            kun = ku_l[i + 1]
-            best = (kun - x) * inv[i]
-            w = P1[i] + Q1[i] * x
-            if w < best:
-                best = w
-            w = P2[i] + Q2[i] * x
-            if w < best:
-                best = w
-            ex = extra[i]
-            if ex is not None:
-                for p, q in ex:
-                    w = p + q * x
-                    if w < best:
-                        best = w
-            y = x + h2[i] * best
-            if y > kun:
-                y = kun
-            kln = kl_l[i + 1]
-            if y < kln:
-                y = kln
-            if y < 0.0:
-                y = 0.0
-            X[i + 1] = x = y
-        xa = np.array(X)
-        vmin, jmin = lines.minimum(xa[:-1])
-        best_a = np.minimum((KU[1:] - xa[:-1]) * inva, vmin)
-        y_a = np.maximum(np.maximum(np.minimum(xa[:-1] + h2a * best_a, KU[1:]), KL[1:]), 0.0)
-        bad = np.flatnonzero(y_a < xa[1:])
-        if bad.size == 0:
-            line_active = vmin < (KU[1:] - xa[:-1]) * inva
-            slope = st.qf[np.arange(N), jmin] if st.qf.shape[1] else np.zeros(N)
-            return xa, int(np.count_nonzero(line_active & (1.0 + h2a * slope < 0)))
-        lines.add(bad, jmin[bad])
-        start = int(bad[0])
-    raise AssertionError("forward pass did not settle")  # pragma: no cover
 
 
 # --------------------------------------------------------------------------- API
@@ -607,6 +150,82 @@ def controllable_sets(
     return _backward(prob, st, x_end)
 
 
+def _solve(prob: _Problem, x_mvc, x_mvc_lo, x_start: float, x_end: float):
+    """Backward and forward pass: (x, u, KU, non-monotone count, stall segment or None)."""
+    st = _stages(prob, x_mvc, x_mvc_lo)
+    KL, KU = _backward(prob, st, x_end)
+    if x_start > KU[0] * (1 + X_RTOL) or x_start < KL[0] * (1 - X_RTOL):
+        *_, up_rows, low_rows, _ = _general_step(st, 0, float(KL[1]), float(KU[1]))
+        too_fast = x_start > KU[0]
+        bound = KU[0] if too_fast else KL[0]
+        _raise(
+            prob,
+            0,
+            f"sd_start = {math.sqrt(x_start):.6g} is {'above' if too_fast else 'below'} "
+            f"the controllable {'maximum' if too_fast else 'minimum'} {math.sqrt(bound):.6g}",
+            [st.node_of(j, 0) for j in (up_rows if too_fast else low_rows)],
+        )
+    x_start = min(max(x_start, KL[0]), KU[0])
+    x, u, non_monotone = _forward(st, prob.h, KL, KU, x_start)
+    if not np.all(np.isfinite(x)):
+        i = int(np.flatnonzero(~np.isfinite(x))[0])
+        raise LimitsError(
+            f"nothing bounds the path velocity at s = {prob.s[i]:.6g} (node {i}): "
+            "add a velocity limit (x_max or velocity rows)"
+        )
+    stall = np.flatnonzero((x[:-1] == 0) & (x[1:] == 0))
+    if stall.size:
+        i = int(stall[0])
+        rows = [int(j) for j in (*st.hi.pair[i], st.hi.w_row[i]) if j >= 0]
+        return x, u, KU, non_monotone, (i, [st.node_of(j, i) for j in rows])
+    return x, u, KU, non_monotone, None
+
+
+def _recover_from_stall(prob, x_mvc, x_mvc_lo, x_start, x_end, KU, stall):
+    """Retry with ``x >= delta`` at a node of a segment the greedy pass left at rest.
+
+    On coarse grids the greedy pass can end up at ``x = 0`` at both ends of a
+    segment (infinite time) although other motions keep moving. Requiring a
+    small positive ``x`` at one of the two nodes (``x_ctrl / 4``, then 4 times
+    less each try, down to ``4**-12 x_ctrl``) finds such a motion when there is
+    one; if none of these bounds is feasible the limits force the stop and the
+    error is raised.
+    """
+    i, rows = stall
+    first = (i, rows)
+    xmin = np.array(prob.xmin)
+    for _ in range(4 * prob.N + 4):
+        node = i + 1 if i + 1 < prob.N and KU[i + 1] > 0 else i
+        if node == 0 or node == prob.N or not KU[node] > 0:
+            break
+        for level in range(1, 13):
+            trial = xmin.copy()
+            trial[node] = max(trial[node], KU[node] * 4.0**-level)
+            try:
+                x, u, _, non_monotone, stall = _solve(
+                    dataclasses.replace(prob, xmin=trial), x_mvc, x_mvc_lo, x_start, x_end
+                )
+            except InfeasiblePathError:
+                continue
+            xmin = trial
+            break
+        else:
+            break
+        if stall is None:
+            return x, u, non_monotone
+        i, _ = stall
+    i, rows = first
+    _raise(
+        prob,
+        i,
+        f"the limits force sd = 0 on the whole segment [{prob.s[i]:.6g}, "
+        f"{prob.s[i + 1]:.6g}] (infinite time: with constant sdd on a segment, sd = 0 "
+        "at both ends means no motion; a grid of one segment cannot go from rest to rest)",
+        rows,
+    )
+    raise AssertionError  # pragma: no cover
+
+
 def solve_topp(
     s: npt.ArrayLike,
     constraints: PathInequalities,
@@ -635,7 +254,9 @@ def solve_topp(
             rest, a segment whose two ends conflict, a boundary velocity outside
             the controllable set, or limits that pin ``sd = 0`` on a segment).
         LimitsError: If nothing bounds ``sd`` on some stretch (unbounded speed).
-        ShapeError: On inconsistent shapes or a non-increasing grid.
+        ShapeError: On inconsistent shapes, a non-increasing grid or a negative ``x_max``.
+        ValueError: If ``sd_start`` or ``sd_end`` is negative or not finite.
+        TypeError: If ``constraints`` is not a :class:`PathInequalities`.
 
     Example:
         >>> profile = solve_topp(s, PathInequalities.from_affine(a, b, c, tau_min, tau_max))
@@ -644,39 +265,10 @@ def solve_topp(
     x_start = _boundary("sd_start", sd_start)
     x_end = _boundary("sd_end", sd_end)
     _check_end(prob, x_end, x_mvc_lo, x_mvc)
-    st = _stages(prob, x_mvc, x_mvc_lo)
-    KL, KU = _backward(prob, st, x_end)
-    if x_start > KU[0] * (1 + X_RTOL) or x_start < KL[0] * (1 - X_RTOL):
-        *_, up_rows, low_rows, _ = _general_step(st, 0, float(KL[1]), float(KU[1]))
-        too_fast = x_start > KU[0]
-        bound = KU[0] if too_fast else KL[0]
-        _raise(
-            prob,
-            0,
-            f"sd_start = {math.sqrt(x_start):.6g} is {'above' if too_fast else 'below'} "
-            f"the controllable {'maximum' if too_fast else 'minimum'} {math.sqrt(bound):.6g}",
-            [st.node_of(j, 0) for j in (up_rows if too_fast else low_rows)],
-        )
-    x_start = min(max(x_start, KL[0]), KU[0])
-    x, non_monotone = _forward(st, prob.h, KL, KU, x_start)
-    if not np.all(np.isfinite(x)):
-        i = int(np.flatnonzero(~np.isfinite(x))[0])
-        raise LimitsError(
-            f"nothing bounds the path velocity at s = {prob.s[i]:.6g} (node {i}): "
-            "add a velocity limit (x_max or velocity rows)"
-        )
-    stall = (x[:-1] == 0) & (x[1:] == 0)
-    if stall.any():
-        i = int(np.flatnonzero(stall)[0])
-        rows = [int(j) for j in (*st.hi.pair[i], st.hi.w_row[i]) if j >= 0]
-        _raise(
-            prob,
-            i,
-            f"the limits force sd = 0 on the whole segment [{prob.s[i]:.6g}, "
-            f"{prob.s[i + 1]:.6g}] (infinite time)",
-            [st.node_of(j, i) for j in rows],
-        )
-    u = np.diff(x) / (2.0 * prob.h)
+    x, u, KU, non_monotone, stall = _solve(prob, x_mvc, x_mvc_lo, x_start, x_end)
+    recovered = stall is not None
+    if recovered:
+        x, u, non_monotone = _recover_from_stall(prob, x_mvc, x_mvc_lo, x_start, x_end, KU, stall)
     t = node_times(prob.s, x)
     metadata = {
         "solver": "pathtrack.planning.topp",
@@ -686,6 +278,7 @@ def solve_topp(
         "row_names": list(prob.names),
         "has_x_max": x_max is not None,
         "non_monotone_stages": non_monotone,
+        "stop_avoided": recovered,
     }
     return PathProfile(prob.s, x, u, t, np.maximum(KU, x), x_mvc, metadata)
 

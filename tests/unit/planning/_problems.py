@@ -185,5 +185,51 @@ def lp_stage_range(s, ineq, i, next_range, x_max=None):
                       bounds=[(None, None)] * 2, method="highs")  # fmt: skip
         if res.status == 2:
             return None
-        out.append(sign * res.fun)
+        out.append(np.inf if res.status == 3 else sign * res.fun)
     return out[0], out[1]
+
+
+def coarse_random_problem(seed: int):
+    """Wild rows on a coarse random grid (zeros, one-sided rows, x_max with zeros).
+
+    Returns (s, ineq, x_max or None, sd_start, sd_end) or None if the grid is degenerate.
+    """
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(1, 5))
+    N = int(rng.integers(2, 25))
+    s = np.sort(rng.uniform(0, 2, N + 1))
+    if np.any(np.diff(s) <= 1e-9):
+        return None
+    A = rng.normal(size=(N + 1, k))
+    B = rng.normal(size=(N + 1, k))
+    A[rng.random((N + 1, k)) < 0.2] = 0.0
+    B[rng.random((N + 1, k)) < 0.1] = 0.0
+    c = rng.normal(size=(N + 1, k)) * (0.3 if rng.random() < 0.5 else 0.0)
+    lo = c - rng.uniform(0.1, 2, (N + 1, k))
+    hi = c + rng.uniform(0.1, 2, (N + 1, k))
+    lo[rng.random((N + 1, k)) < 0.15] = -np.inf
+    hi[rng.random((N + 1, k)) < 0.15] = np.inf
+    x_max = None if rng.random() < 0.5 else rng.uniform(0.0, 5, N + 1) * (rng.random(N + 1) > 0.05)
+    sd_start = 0.0 if rng.random() < 0.6 else rng.uniform(0, 1.5)
+    sd_end = 0.0 if rng.random() < 0.6 else rng.uniform(0, 1.5)
+    return s, PathInequalities(A, B, lo, hi), x_max, sd_start, sd_end
+
+
+def lp_finite_time_possible(s, ineq, x_max, x_start, x_end) -> bool:
+    """Is there a feasible motion with x_i + x_{i+1} > 0 on every segment?"""
+    N = s.size - 1
+    G, g = _lp_rows(s, ineq)
+    G2 = np.hstack([G, np.zeros((G.shape[0], 1))])
+    S = np.zeros((N, N + 2))
+    for i in range(N):
+        S[i, i] = S[i, i + 1] = -1.0
+        S[i, -1] = 1.0
+    xm = np.full(N + 1, 1e6) if x_max is None else np.broadcast_to(x_max, (N + 1,))
+    if x_start > xm[0] or x_end > xm[-1]:
+        return False
+    bounds = [(0.0, float(m)) for m in xm] + [(0.0, 1.0)]
+    bounds[0] = (x_start, x_start)
+    bounds[N] = (x_end, x_end)
+    res = linprog(np.r_[np.zeros(N + 1), -1.0], A_ub=np.vstack([G2, S]),
+                  b_ub=np.r_[g, np.zeros(N)], bounds=bounds, method="highs")  # fmt: skip
+    return res.status == 0 and -res.fun > 1e-9

@@ -41,7 +41,10 @@ def test_sd_is_linear_in_x_within_a_segment(profile, w, seg):
     s = s0 + w * (s1 - s0)
     x = (1 - w) * profile.x[seg] + w * profile.x[seg + 1]
     assert profile.sd(s) == pytest.approx(np.sqrt(x), rel=1e-9, abs=1e-12)
-    assert profile.sdd(s) == profile.u[min(seg + (w == 1.0), 199)]
+    # right-continuous: s_{i+1} itself belongs to the next segment (except s_N)
+    i = min(int(np.searchsorted(profile.s, s, side="right")) - 1, 199)
+    assert i in (seg, seg + 1)
+    assert profile.sdd(s) == profile.u[i]
 
 
 @given(t=st.floats(0.0, 1.0))

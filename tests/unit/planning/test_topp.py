@@ -20,6 +20,8 @@ from pathtrack.planning import (
 )
 from tests.unit.planning._problems import (
     circle_problem,
+    coarse_random_problem,
+    lp_finite_time_possible,
     lp_max,
     lp_stage_range,
     smooth_random_problem,
@@ -268,7 +270,10 @@ def test_coef_u_crossing_zero_between_nodes_and_tangent_mvc():
     gap = (profile.x_mvc - profile.x)[i - 5 : i + 6] / profile.x_mvc[i]
     assert gap.min() < 5e-3  # the motion grazes the dip of the admissible curve
     _, _, t_ref = toppra_solve(s, ineq, 1e3)
-    assert profile.duration == pytest.approx(t_ref, rel=1e-6)
+    # where coef_u is small the greedy's best x_i is not the largest: our repair
+    # step trades a little x_i for a larger x_{i+1} and ends up faster than toppra
+    assert profile.duration <= t_ref * (1 + 1e-9)
+    assert profile.duration == pytest.approx(t_ref, rel=1e-3)
 
 
 def test_very_short_segments():
@@ -305,6 +310,39 @@ def test_single_stop_in_the_middle_is_allowed():
     profile = solve_topp(s, box(N + 1), x_max=x_max)
     assert profile.x[50] == 0.0
     assert profile.duration == pytest.approx(2 * 2 * math.sqrt(0.5 / 1.0), rel=1e-12)
+
+
+@given(seed=seeds)
+def test_coarse_wild_problems_solve_iff_a_finite_time_motion_exists(seed):
+    """Coarse random grids, zero coefficients, one-sided rows, x_max with zeros:
+    the core finds a motion exactly when the LP says one exists."""
+    case = coarse_random_problem(seed)
+    if case is None:
+        return
+    s, ineq, x_max, sd_start, sd_end = case
+    possible = lp_finite_time_possible(s, ineq, x_max, sd_start**2, sd_end**2)
+    try:
+        profile = solve_topp(s, ineq, x_max=x_max, sd_start=sd_start, sd_end=sd_end)
+    except InfeasiblePathError:
+        assert not possible
+        return
+    except LimitsError:
+        assert lp_max(s, ineq, 1e6 if x_max is None else x_max, sd_start**2, sd_end**2) is not None
+        return
+    assert possible
+    check_invariants(profile, s, ineq, x_max, sd_start, sd_end)
+
+
+@pytest.mark.parametrize("seed", [30, 214, 732, 1170])
+def test_greedy_stop_on_coarse_grid_is_avoided(seed):
+    """Cases where the plain greedy pass ends at rest on a segment (infinite time)
+    although moving motions exist: the repair / retry finds one."""
+    s, ineq, x_max, sd_start, sd_end = coarse_random_problem(seed)
+    assert lp_finite_time_possible(s, ineq, x_max, sd_start**2, sd_end**2)
+    profile = solve_topp(s, ineq, x_max=x_max, sd_start=sd_start, sd_end=sd_end)
+    check_invariants(profile, s, ineq, x_max, sd_start, sd_end)
+    assert np.all(profile.x[:-1] + profile.x[1:] > 0)
+    assert np.isfinite(profile.duration)
 
 
 # ---------------------------------------------------------------------- failures

@@ -82,16 +82,43 @@ def test_circle_same_arrays(N):
 @settings(max_examples=6)
 @given(seed=st.integers(0, 2**31 - 1), name=st.sampled_from(["planar3", "ur5", "panda"]))
 def test_random_spline_torque_matches_toppra(seed, name):
-    """Random 3-, 6- and 7-joint splines with gravity: same duration within 1e-6."""
-    s, ineq, _ = spline_torque_problem(seed, name, 1000)
-    profile = solve_topp(s, ineq, x_max=X_CAP)
-    x_ref, K_ref, t_ref = toppra_solve(s, ineq, X_CAP)
-    assert x_ref is not None
-    assert profile.duration == pytest.approx(t_ref, rel=5e-3)
+    """Random 3-, 6- and 7-joint splines with gravity, toppra end to end on its own
+    JointTorqueConstraint (rnea) + a non-binding JointVelocityConstraint; our core
+    gets the same a, b, c and the same x bound. Same duration within 1e-6."""
+    _, _, path = spline_torque_problem(seed, name, 10)
+    rob = robot(name)
+    s = np.linspace(0.0, 1.0, 1001)
+    vel = tc.JointVelocityConstraint(np.c_[-np.full(rob.nv, 50.0), np.full(rob.nv, 50.0)])
+    vel.set_discretization_type(tc.DiscretizationType.Interpolation)
+    inst = algo.TOPPRA(
+        [_toppra_torque(name), vel], path, gridpoints=s, parametrizer="ParametrizeConstAccel"
+    )
+    _, sd_ref, _, K_ref = inst.compute_parameterization(0.0, 0.0, return_data=True)
+    assert sd_ref is not None
+    t_ref = float(np.sum(2 * np.diff(s) / (sd_ref[:-1] + sd_ref[1:])))
+    a, b, c, *_ = _toppra_torque(name, tc.DiscretizationType.Collocation).compute_constraint_params(
+        path, s
+    )
+    x_max = vel.compute_constraint_params(path, s)[6][:, 1]
+    ineq = PathInequalities.from_affine(a, b, c, rob.tau_min, rob.tau_max, rob.joint_names)
+    profile = solve_topp(s, ineq, x_max=x_max)
+    assert profile.duration == pytest.approx(t_ref, rel=5e-3)  # the brief's bar
     assert profile.duration == pytest.approx(t_ref, rel=1e-6)
     assert profile.duration <= t_ref * (1 + 1e-9)  # toppra shrinks x by ~1e-8 each step
     np.testing.assert_allclose(profile.x_ctrl, K_ref[:, 1], rtol=1e-7, atol=1e-9)
-    assert constraint_violation(s, ineq, profile.x, profile.u, x_max=X_CAP) <= 1e-9
+    assert constraint_violation(s, ineq, profile.x, profile.u, x_max=x_max) <= 1e-9
+
+
+@settings(max_examples=6)
+@given(seed=st.integers(0, 2**31 - 1), name=st.sampled_from(["planar3", "ur5"]))
+def test_random_spline_same_arrays(seed, name):
+    """The same on identical arrays (our Pinocchio rows fed to toppra)."""
+    s, ineq, _ = spline_torque_problem(seed, name, 500)
+    profile = solve_topp(s, ineq, x_max=X_CAP)
+    x_ref, K_ref, t_ref = toppra_solve(s, ineq, X_CAP)
+    assert x_ref is not None
+    assert profile.duration == pytest.approx(t_ref, rel=1e-6)
+    np.testing.assert_allclose(profile.x_ctrl, K_ref[:, 1], rtol=1e-7, atol=1e-9)
 
 
 @settings(max_examples=6)
