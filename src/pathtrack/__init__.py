@@ -4,6 +4,16 @@ The method is Arai, Tanie, Tachi, "Path Tracking Control of a Manipulator
 Considering Torque Saturation", IEEE Trans. Ind. Electron. 41(1), 1994.
 """
 
+from pathtrack.control import (  # noqa: E402
+    ComputedTorqueController,
+    PathTrackingController,
+    SpeedLaw,
+    TimeScalingController,
+    TrackingGains,
+)
+
+# The rest of the pipeline, for ``from pathtrack import ...`` (each imports its layer).
+from pathtrack.dynamics import PathDynamics  # noqa: E402
 from pathtrack.exceptions import (
     ConfigError,
     InfeasiblePathError,
@@ -30,11 +40,21 @@ from pathtrack.paths import (
     SphericalCircle,
     StraightLine,
 )
+from pathtrack.planning import MinTimePlanner, PathProfile, PlannerSettings  # noqa: E402
 from pathtrack.robot import OperationalSpace, RobotModel, load_robot, robot_names
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "ComputedTorqueController",
+    "MinTimePlanner",
+    "PathDynamics",
+    "PathProfile",
+    "PathTrackingController",
+    "PlannerSettings",
+    "SpeedLaw",
+    "TimeScalingController",
+    "TrackingGains",
     "ConfigError",
     "ConstantOrientation",
     "CylindricalCircle",

@@ -1,6 +1,14 @@
 """Minimum-time planning along a path: constraints, the TOPP core and the planned profile."""
 
 from pathtrack.planning.constraints import PathInequalities
+from pathtrack.planning.planner import (
+    MinTimePlanner,
+    Plan,
+    PlannerSettings,
+    TorqueSamples,
+    resample_torques,
+    torque_coefficients,
+)
 from pathtrack.planning.profile import PathProfile, ProfileFileError, ProfileSamples
 from pathtrack.planning.topp import (
     admissible_velocity_curve,
@@ -11,6 +19,12 @@ from pathtrack.planning.topp import (
 )
 
 __all__ = [
+    "MinTimePlanner",
+    "Plan",
+    "PlannerSettings",
+    "TorqueSamples",
+    "resample_torques",
+    "torque_coefficients",
     "PathInequalities",
     "PathProfile",
     "ProfileFileError",
