@@ -113,7 +113,16 @@ class ControlOutput:
     diagnostics: Mapping[str, float] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tau", _read_only_vector(self.tau, "torque tau"))
+        tau = self.tau
+        if type(tau) is np.ndarray and tau.dtype == np.float64 and tau.ndim == 1:
+            tau = tau.copy()  # the common case, without np.array's conversions
+            tau.setflags(write=False)
+        else:
+            tau = _read_only_vector(tau, "torque tau")
+        object.__setattr__(self, "tau", tau)
+        if type(self.status) is ControlStatus and type(self.progress) is float:
+            object.__setattr__(self, "diagnostics", dict(self.diagnostics))
+            return
         try:
             status = ControlStatus(self.status)
         except ValueError:

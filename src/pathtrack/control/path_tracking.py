@@ -89,6 +89,7 @@ class PathTrackingController(Controller):
         self.gains = gains
         self.dt = float(dt)
         self.speed_law = speed_law
+        self._controllable = speed_law is SpeedLaw.CONTROLLABLE
         self.integral_band = float(integral_band)
         self.projector = Projector(solver)
         self._Kp = gain_matrix(gains.kp, dim, "kp")
@@ -146,7 +147,7 @@ class PathTrackingController(Controller):
         qp_time = 0.0
         if lo <= hi:
             xdd_a = xdd_c
-            if self._use_integral and np.max(np.abs(error)) <= self.integral_band:
+            if self._use_integral and max(map(abs, error.tolist())) <= self.integral_band:
                 # Conditional integration (anti-windup): only near the path and only
                 # while xdd_c is realised, so a large initial error does not wind it up.
                 self._integral += error * self.dt
@@ -187,12 +188,13 @@ class PathTrackingController(Controller):
         clipped into [lo, hi]."""
         profile = self._lookup
         sdd_c = sdd_command(profile, s, sd, self._ks, self._s_brake)
-        if self.speed_law is SpeedLaw.CONTROLLABLE:
+        if self._controllable:
             dt = self.dt
-            s_next = min(max(s + sd * dt + 0.5 * sdd_c * dt * dt, self._s0), self._sf)
-            cap = (self._ctrl_margin * profile.sd_controllable(s_next) - sd) / dt
-            sdd_c = min(sdd_c, cap)
-        return min(max(sdd_c, lo), hi)
+            cap = (self._ctrl_margin * profile.sd_controllable(s + sd * dt + 0.5 * sdd_c * dt * dt)
+                   - sd) / dt
+            if cap < sdd_c:
+                sdd_c = cap
+        return lo if sdd_c < lo else (hi if sdd_c > hi else sdd_c)
 
 
 def final_braking_start(profile: PathProfile) -> float:

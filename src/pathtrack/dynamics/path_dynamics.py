@@ -203,7 +203,8 @@ class PathDynamics:
     def _inverse(self, J: FloatArray, p: FloatArray) -> FloatArray:
         H = inv(J)
         # max-entry bound on the condition number: cheap, and enough to spot a singularity
-        cond = np.abs(J).max() * np.abs(H).max() * J.shape[0]
+        # (Python's max over the few entries beats two numpy reductions at this size)
+        cond = max(map(abs, J.ravel().tolist())) * max(map(abs, H.ravel().tolist())) * J.shape[0]
         if not cond <= self.cond_max:
             raise KinematicsError(
                 f"the path Jacobian J = J1^-1 J2 is singular at s = {p[-1]:.6g} "

@@ -1,0 +1,293 @@
+"""The ``pathtrack play`` command, and HTML pages of runs for ``demo``/``track --html``.
+
+A run saved by ``--save-runs`` holds, in its metadata, the experiment it came
+from (``experiment_file``, ``experiment``): :func:`load_run` rebuilds the robot
+and the path from it, and the nominal plan when asked. The viewer (and
+meshcat) is imported only when a command needs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from pathtrack.exceptions import ConfigError, PathtrackError
+
+if TYPE_CHECKING:
+    from pathtrack.dynamics import PathDynamics
+    from pathtrack.experiment import Experiment
+    from pathtrack.planning.planner import Plan
+    from pathtrack.sim import Rollout
+    from pathtrack.viewer import Viewer
+
+_SAVE_HINT = ("save runs with `pathtrack demo --save-runs DIR` or `pathtrack track FILE "
+              "--save-runs DIR`, then pass one of DIR/*.npz")
+
+
+class RunFileError(PathtrackError):
+    """A saved run cannot be played: missing, not a rollout, or without its experiment."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SavedRun:
+    """A rollout read back with the experiment that produced it.
+
+    Attributes:
+        path: The run file.
+        rollout: The rollout.
+        experiment: Its experiment (robot, path coordinates, planner settings).
+    """
+
+    path: Path
+    rollout: Rollout
+    experiment: Experiment
+
+
+def load_run(path: str | os.PathLike[str]) -> SavedRun:
+    """Read a run file and rebuild its experiment from the metadata.
+
+    Raises:
+        RunFileError: If the file is missing, is not a rollout, names no
+            experiment, or its experiment cannot be loaded or does not fit.
+    """
+    from pathtrack.experiment import load_experiment
+    from pathtrack.sim import Rollout
+
+    path = Path(path)
+    if path.is_dir():
+        names = sorted(p.name for p in path.glob("*.npz"))
+        raise RunFileError(f"{path} is a folder; pass one of its run files: {names}")
+    if not path.is_file():
+        raise RunFileError(f"run file {path} not found; {_SAVE_HINT}")
+    try:
+        rollout = Rollout.load(path)
+    except PathtrackError as exc:
+        raise RunFileError(
+            f"{exc}; `pathtrack play` takes a run written by --save-runs "
+            "(plan_profile.npz in the same folder is a plan, not a run)"
+        ) from exc
+    metadata = rollout.metadata
+    sources = [str(metadata[key]) for key in ("experiment_file", "experiment")
+               if metadata.get(key)]
+    if not sources:
+        raise RunFileError(
+            f"{path} names no experiment (its metadata has {sorted(metadata)}, without "
+            "'experiment_file' or 'experiment'), so the robot and the path cannot be "
+            "rebuilt; runs saved by `pathtrack demo/track --save-runs` have it; from Python "
+            "pass metadata={'experiment_file': 'my_experiment.toml'} to pathtrack.runs.run, "
+            "or play the rollout with pathtrack.viewer.Viewer(robot).play(rollout, coords=...)"
+        )
+    candidates = []
+    for source in sources:
+        candidates.append(source)
+        if not Path(source).is_absolute():
+            candidates.append(str(path.parent / source))
+    errors = []
+    for candidate in candidates:
+        try:
+            experiment = load_experiment(candidate)
+            break
+        except ConfigError as exc:
+            errors.append(f"{candidate!r}: {exc}")
+    else:
+        raise RunFileError(
+            f"{path}: its experiment cannot be loaded ({'; '.join(errors)}); put the "
+            "experiment file back where it was, or save the run again"
+        )
+    if experiment.robot.nq != rollout.nq:
+        raise RunFileError(
+            f"{path} has configurations of size {rollout.nq} but its experiment "
+            f"{experiment.name!r} has robot {experiment.robot.name!r} with nq = "
+            f"{experiment.robot.nq}; the experiment file changed since the run was saved"
+        )
+    return SavedRun(path=path, rollout=rollout, experiment=experiment)
+
+
+def plan_experiment(experiment: Experiment) -> tuple[PathDynamics, Plan]:
+    """Return the path dynamics and the nominal plan of an experiment (as ``demo`` plans)."""
+    from pathtrack.dynamics import PathDynamics
+    from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    settings = PlannerSettings(grid_points=experiment.planner.grid_points,
+                               torque_scale=experiment.planner.torque_scale)
+    plan = MinTimePlanner(dynamics, settings).plan(
+        experiment.q_start, sd_start=experiment.planner.sd_start,
+        sd_end=experiment.planner.sd_end)
+    return dynamics, plan
+
+
+# ------------------------------------------------------------------ HTML pages
+def export_run_html(
+    result_or_rollout: Any,
+    dynamics: PathDynamics,
+    plan: Plan | None,
+    path: str | os.PathLike[str],
+    *,
+    nominal: bool = True,
+    speed: float = 1.0,
+    loop: bool = True,
+    fps: float = 60.0,
+    viewer: Viewer | None = None,
+) -> Path:
+    """Write one run as a standalone HTML page (robot, desired path, trace, limits, plan).
+
+    Args:
+        result_or_rollout: A :class:`~pathtrack.runs.RunResult` or a
+            :class:`~pathtrack.sim.Rollout`.
+        dynamics: The run's path dynamics (its robot and path coordinates).
+        plan: The nominal plan (drawn as a translucent robot when ``nominal``).
+        path: The HTML file to write.
+        nominal: Show the nominal plan.
+        speed: Rollout seconds per second of playback.
+        loop: Repeat the animation.
+        fps: Key frames per second.
+        viewer: A viewer of the same robot to reuse (no new server); default:
+            start one and close it afterwards.
+
+    Returns:
+        The path written.
+    """
+    from pathtrack.viewer import Viewer
+
+    rollout = getattr(result_or_rollout, "rollout", result_or_rollout)
+    own = viewer is None
+    active = Viewer(dynamics.robot, open=False) if viewer is None else viewer
+    try:
+        return active.export_html(path, rollout, coords=dynamics.coords,
+                                  nominal=plan if nominal else None,
+                                  speed=speed, loop=loop, fps=fps)
+    finally:
+        if own:
+            active.close()
+
+
+def export_runs_html(
+    results: Iterable[Any],
+    dynamics: PathDynamics,
+    plan: Plan | None,
+    directory: str | os.PathLike[str],
+    **kwargs: Any,
+) -> list[Path]:
+    """Write one HTML page per run into ``directory``, named like ``--save-runs`` files.
+
+    One meshcat server serves all pages. ``kwargs`` go to :func:`export_run_html`.
+
+    Returns:
+        The pages written, e.g. ``DIR/nominal_proposed_kp10000.html``.
+    """
+    from pathtrack.viewer import Viewer
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    with Viewer(dynamics.robot, open=False) as viewer:
+        for result in results:
+            written.append(export_run_html(result, dynamics, plan, out / _page_name(result),
+                                           viewer=viewer, **kwargs))
+    return written
+
+
+def _page_name(result: Any) -> str:
+    spec = getattr(result, "spec", None)
+    if spec is not None:
+        return f"{spec.case}_{spec.controller.value}_kp{float(spec.gains.kp):g}.html"
+    metadata = getattr(result, "metadata", {})
+    return f"{metadata.get('case', 'run')}_{metadata.get('controller', 'controller')}.html"
+
+
+# --------------------------------------------------------------------- command
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return value
+
+
+def add_play_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``play`` sub-command to ``subparsers`` (of :func:`pathtrack.cli.build_parser`)."""
+    play = subparsers.add_parser(
+        "play", help="play a saved run in the browser (meshcat), or write it as an HTML page")
+    play.add_argument("result", help="a run saved by `demo/track --save-runs` (NPZ)")
+    play.add_argument("--speed", type=_positive, default=1.0,
+                      help="rollout seconds per second of playback (default 1: real time)")
+    play.add_argument("--loop", action="store_true", help="play again and again")
+    play.add_argument("--nominal", action="store_true",
+                      help="show the nominal plan as a translucent robot (plans it first)")
+    play.add_argument("--html", metavar="OUT.html",
+                      help="write a standalone HTML page instead (no server needed to watch)")
+    play.add_argument("--no-browser", action="store_true",
+                      help="do not open a browser; print the viewer's address")
+    play.add_argument("--duration-limit", type=_positive, metavar="S",
+                      help="stop after S seconds of playback (also with --loop)")
+    play.add_argument("--fps", type=_positive, default=None,
+                      help="frames per second (default 30 live, 60 in --html)")
+    play.add_argument("--zmq-url", default=None,
+                      help="attach to a running meshcat-server (e.g. tcp://127.0.0.1:6000)")
+    play.set_defaults(func=cmd_play)
+    return play
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    """Run ``pathtrack play``; return the exit status."""
+    from pathtrack.viewer import Viewer
+
+    saved = load_run(args.result)
+    experiment = saved.experiment
+    plan = plan_experiment(experiment)[1] if args.nominal else None
+    robot, coords = experiment.robot, experiment.coords
+    if args.html:
+        start = time.perf_counter()
+        with Viewer(robot, zmq_url=args.zmq_url, open=False) as viewer:
+            out = viewer.export_html(args.html, saved.rollout, coords=coords, nominal=plan,
+                                     speed=args.speed, loop=args.loop, fps=args.fps or 60.0)
+        size = out.stat().st_size / 1e6
+        print(f"wrote {out} ({size:.1f} MB, {time.perf_counter() - start:.2f} s); open it in "
+              "a browser (no server needed)")
+        return 0
+    with Viewer(robot, zmq_url=args.zmq_url, open=False) as viewer:
+        server = f", server pid {viewer.server_pid}" if viewer.server_pid else ""
+        print(f"meshcat viewer at {viewer.url} (zmq {viewer.zmq_url}{server})", flush=True)
+        if not args.no_browser and viewer.open():
+            print("waiting for the browser to connect (Ctrl-C to stop)", flush=True)
+            viewer.wait_for_browser()
+        elif not args.loop:
+            print(f"open {viewer.url} to watch; add --loop to keep it playing", flush=True)
+        try:
+            sent = viewer.play(saved.rollout, coords=coords, nominal=plan, speed=args.speed,
+                               loop=args.loop, fps=args.fps or 30.0,
+                               duration_limit=args.duration_limit)
+        except KeyboardInterrupt:
+            print("stopped")
+            return 130
+    t = saved.rollout.t
+    print(f"played {saved.path.name}: {t[-1] - t[0]:.3f} s of {experiment.name} "
+          f"({saved.rollout.metadata.get('controller', '?')}) at speed {args.speed:g}, "
+          f"{sent} frames", flush=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``play`` alone (``python -m pathtrack._cli_play RESULT.npz ...``), for testing."""
+    import sys
+
+    parser = argparse.ArgumentParser(prog="pathtrack")
+    add_play_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["play", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args))
+    except PathtrackError as exc:
+        print(f"pathtrack: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

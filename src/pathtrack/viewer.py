@@ -1,0 +1,956 @@
+"""Browser playback of robots and closed-loop runs with meshcat.
+
+:class:`Viewer` shows a :class:`~pathtrack.robot.RobotModel` in meshcat's
+browser viewer and plays :class:`~pathtrack.sim.Rollout` objects in real time
+(time-scaled by ``speed``): the desired path and the tool's actual trace are
+drawn as lines, each link turns red while the joint that drives it is at its
+torque limit, and the nominal plan can ride along as a second, translucent
+robot, so the time stretching of the path tracking controller shows beside
+the plan. :meth:`Viewer.export_html` writes the same playback as one
+self-contained HTML file (meshcat's animation, viewer code and meshes
+inlined): it plays in any browser with no server and no network.
+
+The numbers behind a playback (:func:`playback_frames`,
+:meth:`RobotGeometry.links_at_limit`) are plain arrays; they need no server.
+
+Example:
+    >>> with Viewer(robot) as viewer:                                  # doctest: +SKIP
+    ...     viewer.play(result.rollout, coords=coords, nominal=plan)
+    ...     viewer.export_html("run.html", result.rollout, coords=coords, nominal=plan)
+
+Stack notes (meshcat 0.3.2, pin 4.1): pin's ``MeshcatVisualizer`` only loads
+the shapes here; its ``setCameraTarget``/``setCameraPosition`` call methods
+meshcat lacks, so the camera is placed with ``set_property("position")`` on
+``/Cameras/default/rotated/<object>``. Meshcat's camera orbits the world
+origin, so the scene is shifted to put the point of interest there.
+``ViewerWindow`` has no ``close()``: :meth:`Viewer.close` ends the server
+process this viewer started.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import logging
+import math
+import os
+import subprocess
+import sys
+import time
+import webbrowser
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import coal
+import meshcat
+import meshcat.animation as mcanim
+import meshcat.geometry as mcg
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+import zmq
+from pinocchio.visualize import MeshcatVisualizer
+
+from pathtrack.arrays import FloatArray
+from pathtrack.exceptions import PathtrackError
+from pathtrack.paths.base import PathCoordinates
+from pathtrack.planning.planner import Plan
+from pathtrack.robot.model import RobotModel
+from pathtrack.robot.spaces import OperationalSpace
+from pathtrack.sim.rollout import Rollout
+
+logger = logging.getLogger(__name__)
+
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+
+LIMIT_COLOR = (0.85, 0.08, 0.08, 1.0)
+"""RGBA of a link while the joint driving it is at its torque limit."""
+NOMINAL_COLOR = (0.6, 0.4, 0.9, 0.35)
+"""RGBA of the translucent robot that follows the nominal plan."""
+DESIRED_PATH_COLOR = 0x1A9641
+"""Colour of the desired path (meshcat's 0xRRGGBB)."""
+TRACE_COLOR = 0x202020
+"""Colour of the tool's actual trace."""
+
+_ROOT = "pathtrack"
+_ROBOT = f"{_ROOT}/robot"
+_LIMIT = f"{_ROOT}/limit"
+_NOMINAL = f"{_ROOT}/nominal"
+_LINES = f"{_ROOT}/lines"
+_CAMERA = "/Cameras/default/rotated/<object>"
+_LOOP_HOLD_S = 0.5  # pause on the last frame before a loop starts again, [s]
+_MAX_TRACE_CHUNKS = 120  # pieces of the exported trace that appear one after another
+_PATH_SAMPLES = 400
+_PATH_RADIUS = 0.004  # desired-path tube radius per metre of scene extent, [-]
+_FOV_DEG = 40.0  # vertical field of view of the camera (meshcat's default: 75)
+
+
+class PlaybackError(PathtrackError):
+    """A rollout cannot be shown: bad playback settings, wrong robot, no meshcat server."""
+
+
+# ------------------------------------------------------------------- frames
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlaybackFrames:
+    """A rollout resampled at the playback frame rate.
+
+    Frame ``f`` is shown ``f / fps`` seconds after the playback starts and
+    stands for rollout time ``time[f] = t0 + f * speed / fps`` (the last frame
+    is the rollout's last sample).
+
+    Attributes:
+        time: Rollout time of each frame, shape ``(F,)``, in [s].
+        sample: Index of the rollout sample shown (the nearest), shape ``(F,)``.
+        q: Configurations shown, shape ``(F, nq)``.
+        saturated: Joints at a torque limit, shape ``(F, nv)``, bool: True when
+            the joint is at its limit at any sample since the previous frame,
+            so short saturations are not lost between frames.
+        nominal_q: Configurations of the nominal plan at ``time - t0``, shape
+            ``(F, nq)``, or None without a plan.
+        fps: Frames per second of the playback, in [1/s].
+        speed: Rollout seconds per playback second, [-].
+    """
+
+    time: FloatArray
+    sample: IntArray
+    q: FloatArray
+    saturated: BoolArray
+    nominal_q: FloatArray | None
+    fps: float
+    speed: float
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def wall_time(self) -> FloatArray:
+        """When each frame is shown after the start, shape ``(F,)``, in [s]."""
+        return np.arange(len(self)) / self.fps
+
+
+def playback_frames(
+    rollout: Rollout,
+    robot: RobotModel,
+    *,
+    nominal: Plan | None = None,
+    fps: float = 30.0,
+    speed: float = 1.0,
+) -> PlaybackFrames:
+    """Resample a rollout for playback at ``fps`` frames per second, time-scaled by ``speed``.
+
+    Args:
+        rollout: The run to show.
+        robot: The robot it ran on (nq must match).
+        nominal: The nominal plan; its configuration at time ``t`` is
+            ``joint_path.evaluate(profile.s_at_time(t))`` (held at the end).
+        fps: Frames per second, ``> 0``.
+        speed: Rollout seconds per playback second, ``> 0`` (0.5 is half speed).
+
+    Returns:
+        The frames.
+
+    Raises:
+        PlaybackError: On an empty rollout, a robot of another size, or a
+            non-positive ``fps`` or ``speed``.
+    """
+    if not (math.isfinite(fps) and fps > 0):
+        raise PlaybackError(f"fps must be a positive number, got {fps}")
+    if not (math.isfinite(speed) and speed > 0):
+        raise PlaybackError(f"speed must be a positive number, got {speed}")
+    if len(rollout) == 0:
+        raise PlaybackError("the rollout has no samples to play")
+    if rollout.nq != robot.nq:
+        raise PlaybackError(
+            f"the rollout has nq = {rollout.nq} but robot {robot.name!r} has nq = {robot.nq}; "
+            "play it with the robot it ran on"
+        )
+    t = rollout.t
+    step = speed / fps
+    count = int(math.floor((t[-1] - t[0]) / step + 1e-9)) + 1
+    times = t[0] + np.arange(count) * step
+    if times[-1] < t[-1] - 1e-12:
+        times = np.append(times, t[-1])
+    sample = _nearest(t, times)
+    # Saturation over the samples since the previous frame (at least the frame's own).
+    counts = np.cumsum(rollout.saturated, axis=0, dtype=np.int64)  # (K, nv)
+    previous = np.concatenate([[-1], sample[:-1]])
+    low = np.minimum(previous, sample - 1)
+    before = np.where(low[:, None] >= 0, counts[np.maximum(low, 0)], 0)
+    saturated = (counts[sample] - before) > 0
+    nominal_q = None
+    if nominal is not None:
+        s = np.atleast_1d(nominal.profile.s_at_time(times - t[0]))
+        nominal_q = np.array([nominal.joint_path.evaluate(float(si), robot)[0] for si in s])
+    return PlaybackFrames(
+        time=times, sample=sample, q=np.array(rollout.q[sample]), saturated=saturated,
+        nominal_q=nominal_q, fps=float(fps), speed=float(speed),
+    )
+
+
+def _nearest(t: FloatArray, times: FloatArray) -> IntArray:
+    right = np.clip(np.searchsorted(t, times), 0, t.size - 1)
+    left = np.clip(right - 1, 0, t.size - 1)
+    use_left = np.abs(times - t[left]) <= np.abs(t[right] - times)
+    return np.where(use_left, left, right).astype(np.int64)
+
+
+# ----------------------------------------------------------------- geometry
+@dataclasses.dataclass(frozen=True, eq=False)
+class RobotGeometry:
+    """The shapes of a robot for display, on a model matching ``robot.model``.
+
+    Attributes:
+        model: The Pinocchio model the shapes hang on (reduced like the
+            robot's when it has locked joints).
+        visual: The URDF's visual shapes.
+        light: One shape set per joint for the overlays (the red links and
+            the nominal robot): the joint's collision shapes when it has any
+            (coarse meshes, small in an HTML file), else its visual shapes.
+        dof_joint: Pinocchio joint index of each velocity coordinate, shape ``(nv,)``.
+    """
+
+    model: pin.Model
+    visual: pin.GeometryModel
+    light: pin.GeometryModel
+    dof_joint: IntArray
+
+    def joints_at_limit(self, saturated: npt.ArrayLike) -> BoolArray:
+        """Return which joints are at a limit, shape ``(F, njoints)``, from ``(F, nv)`` flags."""
+        flags = np.atleast_2d(np.asarray(saturated, dtype=bool))
+        out = np.zeros((flags.shape[0], self.model.njoints), dtype=bool)
+        for k, joint in enumerate(self.dof_joint):
+            out[:, joint] |= flags[:, k]
+        return out
+
+    def links_at_limit(
+        self, saturated: npt.ArrayLike, geometry: pin.GeometryModel | None = None
+    ) -> BoolArray:
+        """Return which shapes take the limit colour, shape ``(F, ngeoms)``.
+
+        A shape takes it while a degree of freedom of its parent joint (the
+        joint that drives the link) is saturated.
+
+        Args:
+            saturated: Saturation flags, shape ``(F, nv)`` (e.g.
+                :attr:`PlaybackFrames.saturated`).
+            geometry: The shape set; default :attr:`visual`.
+        """
+        geometry = self.visual if geometry is None else geometry
+        joints = self.joints_at_limit(saturated)
+        parents = np.array([obj.parentJoint for obj in geometry.geometryObjects], dtype=int)
+        return joints[:, parents] if parents.size else np.zeros((joints.shape[0], 0), bool)
+
+    def poses(self, q: npt.ArrayLike, geometry: pin.GeometryModel | None = None) -> FloatArray:
+        """Return the world poses of the shapes at each configuration.
+
+        Args:
+            q: Configurations, shape ``(F, nq)`` or ``(nq,)``.
+            geometry: The shape set; default :attr:`visual`.
+
+        Returns:
+            ``(x, y, z, qx, qy, qz, qw)`` per shape, shape ``(F, ngeoms, 7)``, in [m].
+        """
+        geometry = self.visual if geometry is None else geometry
+        qs = np.atleast_2d(np.asarray(q, dtype=float))
+        data, gdata = self.model.createData(), pin.GeometryData(geometry)
+        out = np.empty((qs.shape[0], geometry.ngeoms, 7))
+        for f, qf in enumerate(qs):
+            pin.forwardKinematics(self.model, data, qf)
+            pin.updateGeometryPlacements(self.model, data, geometry, gdata)
+            for g in range(geometry.ngeoms):
+                out[f, g] = pin.SE3ToXYZQUAT(gdata.oMg[g])
+        return out
+
+    def joint_origins(self, q: npt.ArrayLike) -> FloatArray:
+        """Return the joint origins at each configuration, shape ``(F, njoints, 3)``, in [m]."""
+        qs = np.atleast_2d(np.asarray(q, dtype=float))
+        data = self.model.createData()
+        out = np.empty((qs.shape[0], self.model.njoints, 3))
+        for f, qf in enumerate(qs):
+            pin.forwardKinematics(self.model, data, qf)
+            for j in range(self.model.njoints):
+                out[f, j] = data.oMi[j].translation
+        return out
+
+
+def load_geometry(robot: RobotModel) -> RobotGeometry:
+    """Build the display shapes of a robot from its URDF (see :class:`RobotGeometry`).
+
+    The visual and collision models are built on the full URDF model and
+    reduced with the robot's locked joints, like the robot's own model.
+
+    Raises:
+        PlaybackError: If the URDF's meshes cannot be found, or the shapes'
+            model does not match ``robot.model``.
+    """
+    urdf = str(robot.urdf_path)
+    dirs = [str(p) for p in robot.package_dirs]
+    try:
+        full = pin.buildModelFromUrdf(urdf)
+        visual = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=dirs)
+        collision = pin.buildGeomFromUrdf(
+            full, urdf, pin.GeometryType.COLLISION, package_dirs=dirs)
+    except (ValueError, RuntimeError) as exc:
+        raise PlaybackError(
+            f"cannot build the shapes of robot {robot.name!r} from {urdf}: {exc}; if a "
+            "package:// mesh is not found, pass its folder to load_robot(package_dirs=[...])"
+        ) from exc
+    model = full
+    if robot.locked_joints:
+        q_ref = pin.neutral(full)
+        ids = []
+        for name, value in robot.locked_joints.items():
+            j = full.getJointId(name)
+            if full.joints[j].nq == 1:
+                q_ref[full.joints[j].idx_q] = value
+            ids.append(j)
+        model, (visual, collision) = pin.buildReducedModel(full, [visual, collision], ids, q_ref)
+    names = [model.names[j] for j in range(1, model.njoints)]
+    if model.nq != robot.nq or names != robot.joint_names:
+        raise PlaybackError(
+            f"the shapes' model of {urdf} has joints {names} (nq = {model.nq}) but robot "
+            f"{robot.name!r} has {robot.joint_names} (nq = {robot.nq})"
+        )
+    dof_joint = np.empty(model.nv, dtype=np.int64)
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        dof_joint[joint.idx_v:joint.idx_v + joint.nv] = j
+    return RobotGeometry(model=model, visual=visual, light=_light_shapes(visual, collision),
+                         dof_joint=dof_joint)
+
+
+def _light_shapes(visual: pin.GeometryModel, collision: pin.GeometryModel) -> pin.GeometryModel:
+    """Per joint, the collision shapes if there are any, else the visual ones (copied)."""
+    with_collision = {obj.parentJoint for obj in collision.geometryObjects}
+    light = pin.GeometryModel()
+    for source, keep in ((collision, lambda j: True),
+                         (visual, lambda j: j not in with_collision)):
+        for obj in source.geometryObjects:
+            if keep(obj.parentJoint):
+                copy = obj.copy()
+                copy.name = f"{len(light.geometryObjects)}_{obj.name}"
+                copy.overrideMaterial = True  # meshes take the overlay colour too
+                if copy.meshPath and isinstance(copy.geometry, coal.BVHModelBase):
+                    # Send the triangles, not the file: the viewer then computes
+                    # normals (STL files often hold zero normals: black shading).
+                    # The loaded triangles are already scaled.
+                    copy.meshPath = ""
+                    copy.meshScale = np.ones(3)
+                light.addGeometryObject(copy)
+    return light
+
+
+def _subset(geometry: pin.GeometryModel, keep: Sequence[bool]) -> pin.GeometryModel:
+    out = pin.GeometryModel()
+    for obj, wanted in zip(geometry.geometryObjects, keep, strict=True):
+        if wanted:
+            out.addGeometryObject(obj.copy())
+    return out
+
+
+# ------------------------------------------------------------------- viewer
+@dataclasses.dataclass(eq=False)
+class _Layer:
+    """One loaded copy of the robot's shapes in the meshcat tree."""
+
+    geometry: pin.GeometryModel
+    paths: list[str]
+    scales: FloatArray  # (G, 3)
+
+
+@dataclasses.dataclass(eq=False)
+class _LayerMotion:
+    """What one layer shows at each frame."""
+
+    layer: _Layer
+    poses: FloatArray  # (F, G, 7)
+    visible: BoolArray | None  # (F, G); None: always visible
+
+
+@dataclasses.dataclass(eq=False)
+class _Playback:
+    """Everything a playback sends, precomputed."""
+
+    frames: PlaybackFrames
+    motions: list[_LayerMotion]
+    trace: FloatArray  # (K, 3) tool positions of every rollout sample, [m]
+    radius: float  # of the trace tube, [m]
+
+
+class Viewer:
+    """A robot in meshcat's browser viewer: show configurations, play and export runs.
+
+    Args:
+        robot: The robot to show.
+        zmq_url: A running meshcat server to attach to (e.g.
+            ``"tcp://127.0.0.1:6000"`` from ``meshcat-server``); default: start
+            a server process, which :meth:`close` ends.
+        open: Open the viewer page in a web browser. Without a browser (or
+            with False) point one at :attr:`url`; it is logged.
+
+    Example:
+        >>> viewer = Viewer(load_robot("planar2"), open=False)     # doctest: +SKIP
+        >>> viewer.show([0.3, 1.2]); print(viewer.url); viewer.close()
+
+    Raises:
+        PlaybackError: If no server answers at ``zmq_url`` or the robot's
+            shapes cannot be built.
+    """
+
+    def __init__(self, robot: RobotModel, *, zmq_url: str | None = None, open: bool = True) -> None:
+        self.robot = robot
+        self.geometry = load_geometry(robot)
+        if zmq_url is not None:
+            _check_server(zmq_url)
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL
+            self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+        self._closed = False
+        self._animated = False
+        self._camera_fixed = False
+        self._robot: _Layer | None = None
+        try:
+            self._reset_scene()
+            self.show(robot.neutral())
+        except BaseException:
+            self.close()
+            raise
+        logger.info("meshcat viewer at %s", self.url)
+        if open:
+            self.open()
+
+    # ------------------------------------------------------------- lifecycle
+    @property
+    def url(self) -> str:
+        """The web address of the viewer page."""
+        return str(self.vis.url())
+
+    @property
+    def zmq_url(self) -> str:
+        """The address of the meshcat server's command socket."""
+        return str(self.vis.window.zmq_url)
+
+    @property
+    def server_pid(self) -> int | None:
+        """Process id of the meshcat server this viewer started (None if it attached)."""
+        proc = self.vis.window.server_proc
+        return None if proc is None else int(proc.pid)
+
+    def open(self, *, wait: bool = False) -> bool:
+        """Open :attr:`url` in a web browser.
+
+        Args:
+            wait: Then block until the page is connected (so a playback that
+                follows is seen from its start).
+
+        Returns:
+            False, with the URL logged, when there is no browser to open.
+        """
+        headless = sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        opened = False if headless else bool(webbrowser.open(self.url, new=2))
+        if not opened:
+            logger.warning("no web browser to open; point one at %s", self.url)
+        elif wait:
+            self.wait_for_browser()
+        return opened
+
+    def wait_for_browser(self) -> None:
+        """Block until a browser has the viewer page open (meshcat's ``wait``)."""
+        logger.info("waiting for a browser at %s", self.url)
+        self.vis.wait()
+
+    def close(self) -> None:
+        """Disconnect, and end the meshcat server process if this viewer started it.
+
+        Idempotent. The server's ports are free when this returns.
+        """
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        window = self.vis.window
+        with contextlib.suppress(zmq.ZMQError):
+            window.zmq_socket.close(linger=0)
+        proc = window.server_proc
+        if proc is None:
+            return
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
+
+    def __enter__(self) -> Viewer:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else self.url
+        return f"Viewer({self.robot.name!r}, {state})"
+
+    # ---------------------------------------------------------------- drawing
+    def show(self, q: npt.ArrayLike) -> None:
+        """Show the robot at configuration ``q``, shape ``(nq,)``."""
+        robot = self._robot_layer()
+        q = self.robot.check_configuration(q)
+        self._stop_animation()
+        self._set_poses(robot, self.geometry.poses(q)[0], range(len(robot.paths)))
+        if not self._camera_fixed:
+            self._frame(self.geometry.joint_origins(q).reshape(-1, 3))
+
+    def draw_path(self, points: npt.ArrayLike, color: int = DESIRED_PATH_COLOR,
+                  name: str = "path", radius: float = 0.002) -> None:
+        """Draw a line through ``points``, shape ``(N, 3)`` or ``(N, 2)`` (z = 0), in [m].
+
+        The line is a thin tube, so it shows at any zoom.
+
+        Args:
+            points: The points.
+            color: Line colour, ``0xRRGGBB``.
+            name: Name of the line; drawing the same name again replaces it.
+            radius: Radius of the tube, in [m].
+        """
+        self._check_open()
+        array = np.asarray(points, dtype=float)
+        if array.ndim != 2 or array.shape[1] not in (2, 3) or array.shape[0] < 2:
+            raise PlaybackError(
+                f"points must have shape (N, 2) or (N, 3) with N >= 2, got {array.shape}")
+        if array.shape[1] == 2:
+            array = np.column_stack([array, np.zeros(len(array))])
+        self._tube(f"{_LINES}/{name}", array, color, radius)
+
+    def set_camera(self, target: npt.ArrayLike, position: npt.ArrayLike) -> None:
+        """Look at ``target`` from ``position`` (world frame, shape ``(3,)`` each, in [m]).
+
+        Playbacks keep this view instead of framing the motion themselves.
+        """
+        self._check_open()
+        self._place_camera(np.asarray(target, dtype=float), np.asarray(position, dtype=float))
+        self._camera_fixed = True
+
+    # --------------------------------------------------------------- playback
+    def play(
+        self,
+        rollout: Rollout,
+        *,
+        coords: PathCoordinates | None = None,
+        nominal: Plan | None = None,
+        speed: float = 1.0,
+        loop: bool = False,
+        fps: float = 30.0,
+        duration_limit: float | None = None,
+    ) -> int:
+        """Play a rollout in real time (time-scaled by ``speed``); block until it ends.
+
+        Frames that cannot be sent in time are skipped, so the playback keeps
+        to the clock.
+
+        Args:
+            rollout: The run.
+            coords: Its path coordinates; the desired path is drawn when given.
+            nominal: The nominal plan, shown as a translucent robot.
+            speed: Rollout seconds per second of playback (0.5: half speed).
+            loop: Start again after the end, until ``duration_limit`` (or
+                KeyboardInterrupt).
+            fps: Frames per second sent to the browser.
+            duration_limit: Stop after this many seconds of playback, in [s].
+
+        Returns:
+            The number of frames sent.
+        """
+        self._check_open()
+        if duration_limit is not None and not duration_limit > 0:
+            raise PlaybackError(f"duration_limit must be positive, got {duration_limit}")
+        playback = self._prepare(rollout, coords, nominal, fps=fps, speed=speed, live=True)
+        frames = playback.frames
+        start = time.perf_counter()
+        sent = 0
+        while True:
+            self.vis[f"{_LINES}/trace"].delete()
+            previous: int | None = None
+            loop_start = time.perf_counter()
+            for f in range(len(frames)):
+                now = time.perf_counter()
+                if duration_limit is not None and now - start >= duration_limit:
+                    return sent
+                due = loop_start + f / frames.fps
+                if now < due:
+                    time.sleep(due - now)
+                elif previous is not None and f + 1 < len(frames) and (
+                        now > loop_start + (f + 1) / frames.fps):
+                    continue  # late: skip to the next frame
+                self._send_frame(playback, f, previous)
+                previous = f
+                sent += 1
+            elapsed = time.perf_counter() - start
+            if not loop or (duration_limit is not None and elapsed >= duration_limit):
+                return sent
+            hold = _LOOP_HOLD_S if duration_limit is None else min(
+                _LOOP_HOLD_S, duration_limit - elapsed)
+            time.sleep(hold)
+
+    def animate(
+        self,
+        rollout: Rollout,
+        *,
+        coords: PathCoordinates | None = None,
+        nominal: Plan | None = None,
+        speed: float = 1.0,
+        loop: bool = False,
+        fps: float = 60.0,
+    ) -> PlaybackFrames:
+        """Load a rollout as meshcat's animation (play, pause, scrub in the page's menu).
+
+        The scene is rebuilt first, so it holds this run only; then
+        :meth:`export_html` writes it as a standalone page.
+
+        Args:
+            rollout: The run.
+            coords: Its path coordinates; the desired path is drawn when given.
+            nominal: The nominal plan, shown as a translucent robot.
+            speed: Rollout seconds per second of playback.
+            loop: Repeat forever, with a short hold on the last frame.
+            fps: Key frames per second.
+
+        Returns:
+            The frames the animation was built from.
+        """
+        self._check_open()
+        self._reset_scene()
+        playback = self._prepare(rollout, coords, nominal, fps=fps, speed=speed, live=False)
+        frames = playback.frames
+        # The trace appears piece by piece as the tool gets there.
+        last = len(frames) - 1
+        ends = np.unique(np.linspace(0, last, min(last, _MAX_TRACE_CHUNKS) + 1).astype(int))
+        pieces = []
+        for a, b in zip(ends[:-1], ends[1:], strict=True):
+            path = f"{_LINES}/trace/{b:05d}"
+            if self._trace_piece(playback, path, int(a), int(b)):
+                pieces.append((path, int(b)))
+        hold = round(_LOOP_HOLD_S * frames.fps) if loop else 0
+        animation = _animation(playback, pieces, hold, lambda path: self.vis[path].path)
+        self.vis.set_animation(animation, play=True, repetitions=2**31 - 1 if loop else 1)
+        self._animated = True
+        return frames
+
+    def export_html(self, path: str | os.PathLike[str], rollout: Rollout | None = None,
+                    **kwargs: Any) -> Path:
+        """Write the scene as one self-contained HTML page (no server or network needed).
+
+        Args:
+            path: The HTML file to write (its folder is created).
+            rollout: A run to animate first (:meth:`animate`, with ``kwargs``);
+                None writes the scene as it is (the last :meth:`animate`, or a
+                still picture).
+            **kwargs: ``coords``, ``nominal``, ``speed``, ``loop``, ``fps`` of
+                :meth:`animate`.
+
+        Returns:
+            The path written.
+        """
+        self._check_open()
+        if rollout is not None:
+            self.animate(rollout, **kwargs)
+        elif kwargs:
+            raise PlaybackError(f"export_html got {sorted(kwargs)} but no rollout to animate")
+        html = self.vis.static_html()
+        out = Path(path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(html, encoding="utf-8")
+        tmp.replace(out)
+        return out
+
+    # --------------------------------------------------------------- internals
+    def _check_open(self) -> None:
+        if self._closed:
+            raise PlaybackError("this viewer is closed; create a new Viewer")
+
+    def _robot_layer(self) -> _Layer:
+        self._check_open()
+        assert self._robot is not None
+        return self._robot
+
+    def _reset_scene(self) -> None:
+        """Delete pathtrack's part of the scene, then load the robot again."""
+        self.vis[_ROOT].delete()
+        self._animated = False
+        self.vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
+        self.vis["/Background"].set_property("bottom_color", [0.80, 0.82, 0.86])
+        self.vis["/Axes"].set_property("visible", False)
+        self.vis[_CAMERA].set_property("fov", _FOV_DEG)
+        self._robot = self._load_layer(self.geometry.visual, _ROBOT, None)
+
+    def _load_layer(self, geometry: pin.GeometryModel, root: str,
+                    color: tuple[float, ...] | None) -> _Layer:
+        self.vis[root].delete()
+        loader = MeshcatVisualizer(self.geometry.model, None, geometry)
+        loader.initViewer(viewer=self.vis)
+        loader.loadViewerModel(rootNodeName=root,
+                               visual_color=None if color is None else list(color))
+        paths = [loader.getViewerNodeName(obj, pin.GeometryType.VISUAL)
+                 for obj in geometry.geometryObjects]
+        scales = np.array([obj.meshScale for obj in geometry.geometryObjects],
+                          dtype=float).reshape(-1, 3)
+        return _Layer(geometry=geometry, paths=paths, scales=scales)
+
+    def _stop_animation(self) -> None:
+        if self._animated:
+            self.vis.set_animation(mcanim.Animation(), play=False)
+            self._animated = False
+
+    def _set_poses(self, layer: _Layer, poses: np.ndarray, which: Iterable[int]) -> None:
+        for g in which:
+            self.vis[layer.paths[g]].set_transform(_matrix(poses[g], layer.scales[g]))
+
+    def _tube(self, path: str, points: np.ndarray, color: int, radius: float,
+              opacity: float = 1.0) -> bool:
+        """Draw a polyline as a thin tube (WebGL draws lines one pixel wide)."""
+        mesh = tube_mesh(points, radius)
+        if mesh is None:
+            return False
+        material = mcg.MeshLambertMaterial(color=color, opacity=opacity,
+                                           transparent=opacity < 1.0)
+        self.vis[path].set_object(mcg.TriangularMeshGeometry(*mesh), material)
+        return True
+
+    def _trace_piece(self, playback: _Playback, path: str, a: int, b: int) -> bool:
+        """Draw the trace from frame ``a``'s sample to frame ``b``'s."""
+        start, end = playback.frames.sample[a], playback.frames.sample[b]
+        return end > start and self._tube(path, playback.trace[start:end + 1], TRACE_COLOR,
+                                           playback.radius)
+
+    def _prepare(self, rollout: Rollout, coords: PathCoordinates | None, nominal: Plan | None,
+                 *, fps: float, speed: float, live: bool) -> _Playback:
+        """Compute a playback and load what it needs: lines, red links, nominal robot, camera."""
+        robot = self._robot_layer()
+        self._stop_animation()
+        frames = playback_frames(rollout, self.robot, nominal=nominal, fps=fps, speed=speed)
+        geometry = self.geometry
+        for root in (_LINES, _LIMIT, _NOMINAL):
+            self.vis[root].delete()
+        tool = np.array([self.robot.tool_placement(q).translation for q in rollout.q])  # (K, 3)
+        points = [tool, geometry.joint_origins(frames.q).reshape(-1, 3)]
+        desired = None
+        if coords is not None:
+            desired = desired_path_points(coords, z=float(tool[0, 2]))
+            points.append(desired)
+        motions = [_LayerMotion(robot, geometry.poses(frames.q), None)]
+        at_limit = geometry.joints_at_limit(frames.saturated)  # (F, njoints)
+        ever = np.flatnonzero(at_limit.any(axis=0))
+        if ever.size:
+            shapes = _subset(geometry.light, np.isin(_parents(geometry.light), ever))
+            limit = self._load_layer(shapes, _LIMIT, LIMIT_COLOR)
+            motions.append(_LayerMotion(limit, geometry.poses(frames.q, shapes),
+                                        at_limit[:, _parents(shapes)]))
+            parents = _parents(robot.geometry)
+            motions[0].visible = ~(at_limit[:, parents] & np.isin(parents, ever))
+        if frames.nominal_q is not None:
+            ghost = self._load_layer(geometry.light, _NOMINAL, NOMINAL_COLOR)
+            motions.append(_LayerMotion(ghost, geometry.poses(frames.nominal_q, geometry.light),
+                                        None))
+            points.append(geometry.joint_origins(frames.nominal_q).reshape(-1, 3))
+        cloud = np.concatenate(points)
+        extent = _extent(cloud)
+        if desired is not None:
+            self._tube(f"{_LINES}/desired", desired, DESIRED_PATH_COLOR,
+                       _PATH_RADIUS * extent, opacity=0.5)
+        playback = _Playback(frames=frames, motions=motions, trace=tool,
+                             radius=0.5 * _PATH_RADIUS * extent)
+        if live:
+            self._send_frame(playback, 0, None)
+        else:
+            # Poses only: a standalone page replays the scene's commands after
+            # loading the animation, and meshcat's animation mixer re-applies a
+            # value only when it changes, so a replayed visibility would stick.
+            for motion in motions:
+                self._set_poses(motion.layer, motion.poses[0], range(len(motion.layer.paths)))
+        if not self._camera_fixed:
+            self._frame(cloud)
+        return playback
+
+    def _send_frame(self, playback: _Playback, f: int, previous: int | None) -> None:
+        """Send frame ``f`` of a live playback (``previous``: the last frame sent)."""
+        for motion in playback.motions:
+            if motion.visible is None:
+                self._set_poses(motion.layer, motion.poses[f], range(len(motion.layer.paths)))
+                continue
+            shown = motion.visible[f]
+            self._set_poses(motion.layer, motion.poses[f], np.flatnonzero(shown))
+            changed = (np.ones_like(shown) if previous is None
+                       else shown != motion.visible[previous])
+            for g in np.flatnonzero(changed):
+                self.vis[motion.layer.paths[g]].set_property("visible", bool(shown[g]))
+        if previous is not None:
+            self._trace_piece(playback, f"{_LINES}/trace/{f:05d}", previous, f)
+
+    def _frame(self, points: np.ndarray) -> None:
+        """Aim the camera at the box around ``points``, shape ``(P, 3)``, in [m]."""
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        extent = _extent(points)
+        planar = float(hi[2] - lo[2]) < 0.05 * extent
+        direction = np.array([0.0, -0.4, 1.0]) if planar else np.array([1.0, -1.1, 0.8])
+        direction /= np.linalg.norm(direction)
+        distance = 0.6 * extent / math.tan(math.radians(_FOV_DEG) / 2)
+        target = 0.5 * (lo + hi)
+        self._place_camera(target, target + distance * direction)
+
+    def _place_camera(self, target: np.ndarray, position: np.ndarray) -> None:
+        # Meshcat's camera orbits the world origin: move the scene (and the
+        # grid and axes with it) so that ``target`` sits there.
+        shift = np.eye(4)
+        shift[:3, 3] = -target
+        for node in (_ROOT, "/Grid", "/Axes"):
+            self.vis[node].set_transform(shift)
+        offset = position - target
+        # The camera node is turned +90 deg about x: world (x, y, z) is (x, z, -y) there.
+        self.vis[_CAMERA].set_property(
+            "position", [float(offset[0]), float(offset[2]), float(-offset[1])])
+
+
+def _animation(playback: _Playback, pieces: Sequence[tuple[str, int]], hold: int,
+               node: Callable[[str], Any]) -> mcanim.Animation:
+    """Build meshcat's animation of a playback: key frame ``f`` is shown at ``f / fps``.
+
+    Args:
+        playback: The playback.
+        pieces: Trace pieces (node path, frame at which it appears).
+        hold: Extra frames on the last pose (before a loop starts again).
+        node: Maps a node path to meshcat's path object.
+    """
+    frames = playback.frames
+    fps = frames.fps
+    last = len(frames) - 1
+    keys = list(range(len(frames))) + ([last + hold] if hold else [])
+    clips: dict[str, mcanim.AnimationClip] = {}
+
+    def track(path: str, name: str, jstype: str, at: list[int], values: list[Any]) -> None:
+        clip = clips.setdefault(path, mcanim.AnimationClip(fps=fps))
+        clip.tracks[name] = mcanim.AnimationTrack(name, jstype, list(at), list(values))
+
+    for motion in playback.motions:
+        poses = motion.poses
+        if hold:
+            poses = np.concatenate([poses, poses[-1:]])
+        for g, path in enumerate(motion.layer.paths):
+            track(path, "position", "vector3", keys, poses[:, g, :3].tolist())
+            track(path, "quaternion", "quaternion", keys, poses[:, g, 3:].tolist())
+            if motion.visible is not None and not motion.visible[:, g].all():
+                column = motion.visible[:, g]
+                at = [0] + [int(f) for f in np.flatnonzero(column[1:] != column[:-1]) + 1]
+                track(path, "visible", "boolean", at, [bool(column[f]) for f in at])
+    for path, f in pieces:
+        track(path, "visible", "boolean", [0, f], [False, True])
+    animation = mcanim.Animation(default_framerate=fps)
+    for path, clip in clips.items():
+        animation.clips[node(path)] = clip
+    return animation
+
+
+def tube_mesh(points: npt.ArrayLike, radius: float,
+              sides: int = 8) -> tuple[FloatArray, IntArray] | None:
+    """Return a tube around a polyline as triangles, or None if it has no length.
+
+    Args:
+        points: The polyline, shape ``(N, 3)``, in [m]; repeated points are dropped.
+        radius: Tube radius, in [m].
+        sides: Vertices per ring.
+
+    Returns:
+        Vertices, shape ``(M * sides, 3)``, and faces (vertex indices), shape
+        ``(2 * (M - 1) * sides, 3)``, for the M distinct points.
+    """
+    P = np.asarray(points, dtype=float)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-9])
+    P = P[keep]
+    if len(P) < 2:
+        return None
+    tangents = np.gradient(P, axis=0)
+    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    # Normals carried along the curve by projection (no twist to speak of).
+    seed = np.eye(3)[int(np.argmin(np.abs(tangents[0])))]
+    normals = np.empty_like(P)
+    n = seed - (seed @ tangents[0]) * tangents[0]
+    for i, t in enumerate(tangents):
+        n = n - (n @ t) * t
+        norm = np.linalg.norm(n)
+        if norm < 1e-9:  # the curve turned back on itself: start a new normal
+            n = np.eye(3)[int(np.argmin(np.abs(t)))]
+            n = n - (n @ t) * t
+            norm = np.linalg.norm(n)
+        n = n / norm
+        normals[i] = n
+    binormals = np.cross(tangents, normals)
+    angles = 2 * np.pi * np.arange(sides) / sides
+    ring = np.cos(angles)[None, :, None] * normals[:, None] + (
+        np.sin(angles)[None, :, None] * binormals[:, None])  # (M, sides, 3)
+    vertices = (P[:, None] + radius * ring).reshape(-1, 3)
+    i = np.arange(len(P) - 1)[:, None] * sides
+    j = np.arange(sides)[None, :]
+    a, b = i + j, i + (j + 1) % sides
+    c, d = a + sides, b + sides
+    faces = np.concatenate([np.stack([a, b, d], -1), np.stack([a, d, c], -1)], axis=1)
+    return vertices, faces.reshape(-1, 3).astype(np.int64)
+
+
+def _extent(points: np.ndarray) -> float:
+    """Diagonal of the box around ``points``, at least 0.25, in [m]."""
+    return max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 0.25)
+
+
+def desired_path_points(coords: PathCoordinates, *, z: float = 0.0,
+                        num: int = _PATH_SAMPLES) -> FloatArray:
+    """Return points of the desired path in 3-D, shape ``(num, 3)``, in [m].
+
+    Planar spaces get the height ``z`` (the tool's, for an arm moving in a
+    horizontal plane); pose spaces keep the position.
+    """
+    s = np.linspace(coords.s_range[0], coords.s_range[1], num)
+    y = np.array([coords.path_point(float(si)) for si in s])
+    if coords.space in (OperationalSpace.PLANAR, OperationalSpace.PLANAR_HEADING):
+        return np.column_stack([y[:, 0], y[:, 1], np.full(num, z)])
+    return np.array(y[:, :3])
+
+
+def _parents(geometry: pin.GeometryModel) -> IntArray:
+    return np.array([obj.parentJoint for obj in geometry.geometryObjects], dtype=np.int64)
+
+
+def _matrix(pose: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Return the 4x4 transform of an XYZQUAT pose with the shape's scale applied."""
+    T = pin.XYZQUATToSE3(pose).homogeneous
+    T[:3, :3] *= scale  # scale the columns (the shape's own axes)
+    return T
+
+
+def _check_server(zmq_url: str, timeout_s: float = 3.0) -> None:
+    """Raise :class:`PlaybackError` unless a meshcat server answers at ``zmq_url``."""
+    socket = zmq.Context.instance().socket(zmq.REQ)
+    socket.setsockopt(zmq.RCVTIMEO, int(timeout_s * 1000))
+    socket.setsockopt(zmq.LINGER, 0)
+    try:
+        socket.connect(zmq_url)
+        socket.send(b"url")
+        socket.recv()
+    except zmq.ZMQError as exc:
+        raise PlaybackError(
+            f"no meshcat server answers at {zmq_url!r} ({exc}); start one with "
+            "`meshcat-server`, or leave zmq_url out to start one"
+        ) from exc
+    finally:
+        socket.close()
