@@ -25,8 +25,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
-
 from pathtrack._linalg import inv
 from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import KinematicsError, ModelError
