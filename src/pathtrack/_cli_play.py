@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import signal
 import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -237,7 +238,22 @@ def add_play_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    """Run ``pathtrack play``; return the exit status."""
+    """Run ``pathtrack play``; return the exit status.
+
+    SIGTERM ends it like Ctrl-C does: the meshcat server it started is ended too.
+    """
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _play(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _play(args: argparse.Namespace) -> int:
     from pathtrack.viewer import Viewer
 
     saved = load_run(args.result)
@@ -256,17 +272,19 @@ def cmd_play(args: argparse.Namespace) -> int:
     with Viewer(robot, zmq_url=args.zmq_url, open=False) as viewer:
         server = f", server pid {viewer.server_pid}" if viewer.server_pid else ""
         print(f"meshcat viewer at {viewer.url} (zmq {viewer.zmq_url}{server})", flush=True)
-        if not args.no_browser and viewer.open():
+        opened = not args.no_browser and viewer.open()
+        if opened:
             print("waiting for the browser to connect (Ctrl-C to stop)", flush=True)
-            viewer.wait_for_browser()
         elif not args.loop:
             print(f"open {viewer.url} to watch; add --loop to keep it playing", flush=True)
         try:
+            if opened:
+                viewer.wait_for_browser()
             sent = viewer.play(saved.rollout, coords=coords, nominal=plan, speed=args.speed,
                                loop=args.loop, fps=args.fps or 30.0,
                                duration_limit=args.duration_limit)
         except KeyboardInterrupt:
-            print("stopped")
+            print("stopped", flush=True)
             return 130
     t = saved.rollout.t
     print(f"played {saved.path.name}: {t[-1] - t[0]:.3f} s of {experiment.name} "

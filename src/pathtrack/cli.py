@@ -2,7 +2,7 @@
 
 Sub-commands: ``info`` (a robot's summary), ``plan`` (minimum-time plan of an
 experiment file), ``demo`` (the paper's Section V), ``track`` (any experiment
-file in closed loop).
+file in closed loop), ``play`` (a saved run in the browser, or as one HTML file).
 """
 
 from __future__ import annotations
@@ -170,6 +170,11 @@ def _report(results: Sequence[Any], dynamics: Any, plan: Any, args: argparse.Nam
             result.rollout.save(path)
         plan.profile.save(out / "plan_profile.npz")
         print(f"wrote {len(results)} runs to {out}")
+    if args.html:
+        from pathtrack._cli_play import export_runs_html
+
+        for path in export_runs_html(results, dynamics, plan, args.html):
+            print(f"wrote {path}")
     if args.plots:
         from pathtrack.figures import run_figures
 
@@ -242,8 +247,14 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.add_argument("--json", help="write the plan duration and every run's summary here")
         cmd.add_argument("--plots", help="write the paper's Figs. 7-10 as PNG into this folder")
         cmd.add_argument("--save-runs", help="save every run (NPZ) into this folder")
+        cmd.add_argument("--html", metavar="DIR",
+                         help="write one standalone HTML playback page per run into this folder")
         cmd.add_argument("--quiet", action="store_true", help="no progress lines")
         cmd.set_defaults(func=_cmd_demo if name == "demo" else _cmd_track)
+
+    from pathtrack._cli_play import add_play_parser
+
+    add_play_parser(sub)
     return parser
 
 

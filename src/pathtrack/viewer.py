@@ -3,7 +3,7 @@
 :class:`Viewer` shows a :class:`~pathtrack.robot.RobotModel` in meshcat's
 browser viewer and plays :class:`~pathtrack.sim.Rollout` objects in real time
 (time-scaled by ``speed``): the desired path and the tool's actual trace are
-drawn as lines, each link turns red while the joint that drives it is at its
+drawn as lines (thin tubes), each link turns red while the joint that drives it is at its
 torque limit, and the nominal plan can ride along as a second, translucent
 robot, so the time stretching of the path tracking controller shows beside
 the plan. :meth:`Viewer.export_html` writes the same playback as one
@@ -80,7 +80,8 @@ _ROOT = "pathtrack"
 _ROBOT = f"{_ROOT}/robot"
 _LIMIT = f"{_ROOT}/limit"
 _NOMINAL = f"{_ROOT}/nominal"
-_LINES = f"{_ROOT}/lines"
+_LINES = f"{_ROOT}/lines"  # drawn with draw_path
+_PLAYBACK = f"{_ROOT}/playback"  # desired path and trace of the current playback
 _CAMERA = "/Cameras/default/rotated/<object>"
 _LOOP_HOLD_S = 0.5  # pause on the last frame before a loop starts again, [s]
 _MAX_TRACE_CHUNKS = 120  # pieces of the exported trace that appear one after another
@@ -122,6 +123,14 @@ class PlaybackFrames:
     nominal_q: FloatArray | None
     fps: float
     speed: float
+
+    def __post_init__(self) -> None:
+        for name in ("time", "sample", "q", "saturated", "nominal_q"):
+            value = getattr(self, name)
+            if value is not None:
+                array = np.array(value)
+                array.setflags(write=False)
+                object.__setattr__(self, name, array)
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -410,8 +419,10 @@ class Viewer:
             self.vis = meshcat.Visualizer(zmq_url=zmq_url)
         self._closed = False
         self._animated = False
-        self._camera_fixed = False
+        self._camera: tuple[np.ndarray, np.ndarray] | None = None  # set_camera's view
         self._robot: _Layer | None = None
+        self._played = False
+        self._drawn: dict[str, tuple[np.ndarray, int, float]] = {}
         try:
             self._reset_scene()
             self.show(robot.neutral())
@@ -508,9 +519,9 @@ class Viewer:
         """Show the robot at configuration ``q``, shape ``(nq,)``."""
         robot = self._robot_layer()
         q = self.robot.check_configuration(q)
-        self._stop_animation()
+        self._clear_playback()
         self._set_poses(robot, self.geometry.poses(q)[0], range(len(robot.paths)))
-        if not self._camera_fixed:
+        if self._camera is None:
             self._frame(self.geometry.joint_origins(q).reshape(-1, 3))
 
     def draw_path(self, points: npt.ArrayLike, color: int = DESIRED_PATH_COLOR,
@@ -532,6 +543,7 @@ class Viewer:
                 f"points must have shape (N, 2) or (N, 3) with N >= 2, got {array.shape}")
         if array.shape[1] == 2:
             array = np.column_stack([array, np.zeros(len(array))])
+        self._drawn[name] = (array, color, radius)
         self._tube(f"{_LINES}/{name}", array, color, radius)
 
     def set_camera(self, target: npt.ArrayLike, position: npt.ArrayLike) -> None:
@@ -540,8 +552,8 @@ class Viewer:
         Playbacks keep this view instead of framing the motion themselves.
         """
         self._check_open()
-        self._place_camera(np.asarray(target, dtype=float), np.asarray(position, dtype=float))
-        self._camera_fixed = True
+        self._camera = (np.array(target, dtype=float), np.array(position, dtype=float))
+        self._place_camera(*self._camera)
 
     # --------------------------------------------------------------- playback
     def play(
@@ -581,7 +593,7 @@ class Viewer:
         start = time.perf_counter()
         sent = 0
         while True:
-            self.vis[f"{_LINES}/trace"].delete()
+            self.vis[f"{_PLAYBACK}/trace"].delete()
             previous: int | None = None
             loop_start = time.perf_counter()
             for f in range(len(frames)):
@@ -639,7 +651,7 @@ class Viewer:
         ends = np.unique(np.linspace(0, last, min(last, _MAX_TRACE_CHUNKS) + 1).astype(int))
         pieces = []
         for a, b in zip(ends[:-1], ends[1:], strict=True):
-            path = f"{_LINES}/trace/{b:05d}"
+            path = f"{_PLAYBACK}/trace/{b:05d}"
             if self._trace_piece(playback, path, int(a), int(b)):
                 pieces.append((path, int(b)))
         hold = round(_LOOP_HOLD_S * frames.fps) if loop else 0
@@ -695,6 +707,11 @@ class Viewer:
         self.vis["/Axes"].set_property("visible", False)
         self.vis[_CAMERA].set_property("fov", _FOV_DEG)
         self._robot = self._load_layer(self.geometry.visual, _ROBOT, None)
+        self._played = False
+        for name, (points, color, radius) in self._drawn.items():
+            self._tube(f"{_LINES}/{name}", points, color, radius)
+        if self._camera is not None:  # the scene's shift went with it
+            self._place_camera(*self._camera)
 
     def _load_layer(self, geometry: pin.GeometryModel, root: str,
                     color: tuple[float, ...] | None) -> _Layer:
@@ -709,10 +726,17 @@ class Viewer:
                           dtype=float).reshape(-1, 3)
         return _Layer(geometry=geometry, paths=paths, scales=scales)
 
-    def _stop_animation(self) -> None:
+    def _clear_playback(self) -> None:
+        """Remove what a playback added: animation, red links, nominal robot, lines."""
         if self._animated:
             self.vis.set_animation(mcanim.Animation(), play=False)
             self._animated = False
+        if self._played:
+            for root in (_PLAYBACK, _LIMIT, _NOMINAL):
+                self.vis[root].delete()
+            for path in self._robot_layer().paths:
+                self.vis[path].set_property("visible", True)
+            self._played = False
 
     def _set_poses(self, layer: _Layer, poses: np.ndarray, which: Iterable[int]) -> None:
         for g in which:
@@ -739,11 +763,10 @@ class Viewer:
                  *, fps: float, speed: float, live: bool) -> _Playback:
         """Compute a playback and load what it needs: lines, red links, nominal robot, camera."""
         robot = self._robot_layer()
-        self._stop_animation()
         frames = playback_frames(rollout, self.robot, nominal=nominal, fps=fps, speed=speed)
+        self._clear_playback()
+        self._played = True
         geometry = self.geometry
-        for root in (_LINES, _LIMIT, _NOMINAL):
-            self.vis[root].delete()
         tool = np.array([self.robot.tool_placement(q).translation for q in rollout.q])  # (K, 3)
         points = [tool, geometry.joint_origins(frames.q).reshape(-1, 3)]
         desired = None
@@ -761,14 +784,15 @@ class Viewer:
             parents = _parents(robot.geometry)
             motions[0].visible = ~(at_limit[:, parents] & np.isin(parents, ever))
         if frames.nominal_q is not None:
-            ghost = self._load_layer(geometry.light, _NOMINAL, NOMINAL_COLOR)
-            motions.append(_LayerMotion(ghost, geometry.poses(frames.nominal_q, geometry.light),
-                                        None))
+            # The moving links only: a second base would just tint the robot's.
+            shapes = _subset(geometry.light, _parents(geometry.light) > 0)
+            ghost = self._load_layer(shapes, _NOMINAL, NOMINAL_COLOR)
+            motions.append(_LayerMotion(ghost, geometry.poses(frames.nominal_q, shapes), None))
             points.append(geometry.joint_origins(frames.nominal_q).reshape(-1, 3))
         cloud = np.concatenate(points)
         extent = _extent(cloud)
         if desired is not None:
-            self._tube(f"{_LINES}/desired", desired, DESIRED_PATH_COLOR,
+            self._tube(f"{_PLAYBACK}/desired", desired, DESIRED_PATH_COLOR,
                        _PATH_RADIUS * extent, opacity=0.5)
         playback = _Playback(frames=frames, motions=motions, trace=tool,
                              radius=0.5 * _PATH_RADIUS * extent)
@@ -780,7 +804,7 @@ class Viewer:
             # value only when it changes, so a replayed visibility would stick.
             for motion in motions:
                 self._set_poses(motion.layer, motion.poses[0], range(len(motion.layer.paths)))
-        if not self._camera_fixed:
+        if self._camera is None:
             self._frame(cloud)
         return playback
 
@@ -797,7 +821,7 @@ class Viewer:
             for g in np.flatnonzero(changed):
                 self.vis[motion.layer.paths[g]].set_property("visible", bool(shown[g]))
         if previous is not None:
-            self._trace_piece(playback, f"{_LINES}/trace/{f:05d}", previous, f)
+            self._trace_piece(playback, f"{_PLAYBACK}/trace/{f:05d}", previous, f)
 
     def _frame(self, points: np.ndarray) -> None:
         """Aim the camera at the box around ``points``, shape ``(P, 3)``, in [m]."""
@@ -854,8 +878,10 @@ def _animation(playback: _Playback, pieces: Sequence[tuple[str, int]], hold: int
                 column = motion.visible[:, g]
                 at = [0] + [int(f) for f in np.flatnonzero(column[1:] != column[:-1]) + 1]
                 track(path, "visible", "boolean", at, [bool(column[f]) for f in at])
+    end = keys[-1]  # every clip lasts the whole playback: a looping clip repeats on its own
     for path, f in pieces:
-        track(path, "visible", "boolean", [0, f], [False, True])
+        at = [0, f, end] if f < end else [0, f]
+        track(path, "visible", "boolean", at, [False, True, True][:len(at)])
     animation = mcanim.Animation(default_framerate=fps)
     for path, clip in clips.items():
         animation.clips[node(path)] = clip
@@ -867,17 +893,25 @@ def tube_mesh(points: npt.ArrayLike, radius: float,
     """Return a tube around a polyline as triangles, or None if it has no length.
 
     Args:
-        points: The polyline, shape ``(N, 3)``, in [m]; repeated points are dropped.
-        radius: Tube radius, in [m].
+        points: The polyline, shape ``(N, 3)``, in [m]; points closer than
+            ``radius`` to the previous kept one are dropped (not the last).
+        radius: Tube radius, in [m], ``> 0``.
         sides: Vertices per ring.
 
     Returns:
         Vertices, shape ``(M * sides, 3)``, and faces (vertex indices), shape
-        ``(2 * (M - 1) * sides, 3)``, for the M distinct points.
+        ``(2 * (M - 1) * sides, 3)``, for the M kept points.
     """
     P = np.asarray(points, dtype=float)
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-9])
-    P = P[keep]
+    # Keep points at least a radius apart (and the last one): a 1 kHz trace has far
+    # more points than a tube of that width shows, and each one costs HTML bytes.
+    kept = [0]
+    for i in range(1, len(P)):
+        if np.linalg.norm(P[i] - P[kept[-1]]) >= radius:
+            kept.append(i)
+    if kept[-1] != len(P) - 1 and np.linalg.norm(P[-1] - P[kept[-1]]) > 1e-9:
+        kept.append(len(P) - 1)
+    P = P[kept]
     if len(P) < 2:
         return None
     tangents = np.gradient(P, axis=0)
