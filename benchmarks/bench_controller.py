@@ -7,7 +7,10 @@ replayed through a fresh controller, once per installed QP solver, timing
 - ``dynamics``: :meth:`PathDynamics.state` (eqs 7-19) alone,
 - ``qp``: the projection QP (only on the steps that need it),
 - ``step``: the whole :meth:`PathTrackingController.compute`,
-- ``rest = step - dynamics - qp``.
+- ``rest = step - dynamics`` (medians; the median step needs no QP).
+
+The controller is timed alone in one pass over the recorded states, the path
+dynamics alone in a second pass over the same states.
 
 It also times the plant alone (``Plant.advance`` per control period) and a
 whole closed-loop run (real-time factor = simulated time / wall time).
@@ -79,35 +82,40 @@ def main(argv: list[str] | None = None) -> int:
         states = [PlantState(t=float(rollout.t[k]), q=rollout.q[k], v=rollout.v[k])
                   for k in range(len(rollout.t))]
         for solver in SOLVERS:
-            dyn_t, step_t, qp_t, rest_t = [], [], [], []
+            dyn_t, step_t, qp_t = [], [], []
             projected = 0
             for _ in range(args.repeats):
+                # Pass 1: the controller alone, exactly as in the closed loop.
                 controller = PathTrackingController(dynamics, plan.profile, spec.gains,
                                                     dt=spec.dt, solver=solver)
                 controller.reset(states[0])
-                hint = None
+                hints = []
                 for state in states:
                     t0 = time.perf_counter()
-                    ps = dynamics.state(state.q, state.v, hint)
-                    t1 = time.perf_counter()
-                    hint = ps.p[-1]
                     out = controller.compute(state)
-                    t2 = time.perf_counter()
+                    t1 = time.perf_counter()
                     if out.status is ControlStatus.FINISHED:
                         break
+                    hints.append(controller._s_hint)
                     qp = float(out.diagnostics.get("qp_time", 0.0))
-                    dyn_t.append(t1 - t0)
-                    step_t.append(t2 - t1)
-                    rest_t.append(t2 - t1 - (t1 - t0) - qp)
+                    step_t.append(t1 - t0)
                     if out.status in (ControlStatus.PROJECTED, ControlStatus.FALLBACK):
                         projected += 1
                         qp_t.append(qp)
+                # Pass 2: its first stage, the path dynamics, on the same states.
+                hint = None
+                for state, next_hint in zip(states, hints, strict=False):
+                    t0 = time.perf_counter()
+                    dynamics.state(state.q, state.v, hint)
+                    dyn_t.append(time.perf_counter() - t0)
+                    hint = next_hint
             row = {"case": name, "robot": experiment.robot.name, "solver": solver,
                    "steps": len(step_t), "projected_steps": projected}
-            for key, values in (("step", step_t), ("dynamics", dyn_t), ("qp", qp_t),
-                                ("rest", rest_t)):
+            for key, values in (("step", step_t), ("dynamics", dyn_t), ("qp", qp_t)):
                 median, p99 = _percentiles(values)
                 row[f"{key}_median_us"], row[f"{key}_p99_us"] = median, p99
+            # The QP runs on the projected steps only: the median step has none.
+            row["rest_median_us"] = row["step_median_us"] - row["dynamics_median_us"]
             rows.append(row)
     print("controller step (us; qp over the projected steps only)")
     print(f"{'case':<8} {'solver':<9} {'steps':>6} {'proj':>5} {'step med':>9} {'step p99':>9} "
