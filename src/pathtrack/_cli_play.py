@@ -294,17 +294,12 @@ def _play(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``play`` alone (``python -m pathtrack._cli_play RESULT.npz ...``), for testing."""
+    """Run ``play`` alone (``python -m pathtrack._cli_play RESULT.npz ...``)."""
     import sys
 
-    parser = argparse.ArgumentParser(prog="pathtrack")
-    add_play_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["play", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return int(args.func(args))
-    except PathtrackError as exc:
-        print(f"pathtrack: error: {exc}", file=sys.stderr)
-        return 2
+    from pathtrack.cli import main as cli_main
+
+    return cli_main(["play", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

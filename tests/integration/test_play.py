@@ -1,13 +1,11 @@
 """``pathtrack play`` and the standalone pages: served, rendered by Chromium, shut down cleanly.
 
 The screenshot test needs Chromium (Debian: ``apt-get install -y chromium``)
-and is skipped, saying so, without it. Until ``play`` is registered in
-``pathtrack.cli`` the command is run as ``python -m pathtrack._cli_play``.
+and is skipped, saying so, without it (``.ci/run`` installs it).
 """
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import functools
@@ -70,13 +68,8 @@ def paper_run(tmp_path_factory):
 
 # ------------------------------------------------------------------ helpers
 def _play_command() -> list[str]:
-    """The ``pathtrack play`` command line (the module alone until cli.py registers it)."""
-    from pathtrack.cli import build_parser
-
-    for action in build_parser()._actions:
-        if isinstance(action, argparse._SubParsersAction) and "play" in action.choices:
-            return [sys.executable, "-m", "pathtrack.cli", "play"]
-    return [sys.executable, "-m", "pathtrack._cli_play"]
+    """The ``pathtrack play`` command line."""
+    return [sys.executable, "-m", "pathtrack.cli", "play"]
 
 
 @contextlib.contextmanager
