@@ -60,3 +60,13 @@ def test_bad_experiment_file_is_a_clear_error_not_a_traceback(tmp_path, capsys):
 def test_unknown_robot_is_reported(capsys):
     assert main(["info", "nosuchbot"]) == 2
     assert "is neither a robot name nor an existing URDF file" in capsys.readouterr().err
+
+
+def test_track_writes_one_standalone_page_per_run(tmp_path, capsys):
+    out = tmp_path / "pages"
+    assert main(["track", "planar3", "--quiet", "--html", str(out)]) == 0
+    pages = sorted(p.name for p in out.glob("*.html"))
+    assert pages == [f"friction_mass_error_{c}_kp10000.html"
+                     for c in ("conventional", "proposed", "time_scaling")]
+    html = (out / pages[1]).read_text()
+    assert len(html) > 500_000 and '<script src="http' not in html
