@@ -29,8 +29,16 @@ class ProfileLookup:
         self.x_end = self._x[-1]
 
     def _segment(self, s: float) -> tuple[int, float]:
-        s = min(max(s, self.s0), self.sf)
-        i = min(max(bisect.bisect_right(self._s, s) - 1, 0), self._last)
+        # min(max(s, s0), sf) and min(max(i, 0), last), written as comparisons (faster)
+        if s < self.s0:
+            s = self.s0
+        elif s > self.sf:
+            s = self.sf
+        i = bisect.bisect_right(self._s, s) - 1
+        if i < 0:
+            i = 0
+        elif i > self._last:
+            i = self._last
         return i, s - self._s[i]
 
     def sd(self, s: float) -> float:
@@ -51,8 +59,14 @@ class ProfileLookup:
         """``sqrt(min(x_ctrl, x_mvc))``, each interpolated linearly in x."""
         i, sigma = self._segment(s)
         w = sigma / (self._s[i + 1] - self._s[i])
-        ctrl = _lerp(self._x_ctrl[i], self._x_ctrl[i + 1], w)
-        mvc = _lerp(self._x_mvc[i], self._x_mvc[i + 1], w)
+        x_ctrl, x_mvc = self._x_ctrl, self._x_mvc
+        if w == 0.0:  # _lerp, inlined for both curves
+            ctrl, mvc = x_ctrl[i], x_mvc[i]
+        elif w == 1.0:
+            ctrl, mvc = x_ctrl[i + 1], x_mvc[i + 1]
+        else:
+            ctrl = _lerp(x_ctrl[i], x_ctrl[i + 1], w)
+            mvc = _lerp(x_mvc[i], x_mvc[i + 1], w)
         return math.sqrt(max(min(ctrl, mvc), 0.0))
 
 

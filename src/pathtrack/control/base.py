@@ -135,6 +135,25 @@ class ControlOutput:
         diagnostics = {str(key): float(value) for key, value in self.diagnostics.items()}
         object.__setattr__(self, "diagnostics", diagnostics)
 
+    @classmethod
+    def _trusted(
+        cls, tau: FloatArray, status: ControlStatus, progress: float,
+        diagnostics: dict[str, float],
+    ) -> ControlOutput:
+        """Wrap a fresh float64 vector and a fresh dict the caller owns, without copies.
+
+        For a controller's hot loop: ``tau`` (made read-only here) and
+        ``diagnostics`` must not be used by the caller afterwards; ``status`` is a
+        :class:`ControlStatus`, ``diagnostics`` maps names to floats.
+        """
+        tau.setflags(write=False)
+        out = object.__new__(cls)
+        object.__setattr__(out, "tau", tau)
+        object.__setattr__(out, "status", status)
+        object.__setattr__(out, "progress", float(progress))
+        object.__setattr__(out, "diagnostics", diagnostics)
+        return out
+
 
 class Controller(abc.ABC):
     """Base class of the controllers: a torque for each sampled plant state.

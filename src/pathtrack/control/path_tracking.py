@@ -20,13 +20,19 @@ run ends at ``lambda = (s - s0) / (sf - s0) = 1`` (eq 25).
 from __future__ import annotations
 
 import enum
+import math
 
 import numpy as np
 
 from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.control.gains import TrackingGains, gain_matrix
-from pathtrack.control.projection import Projector, pull_inside, reachable_set, sdd_interval
+from pathtrack.control.projection import (
+    Projector,
+    interval_from_torques,
+    pull_inside,
+    reachable_set,
+)
 from pathtrack.dynamics.path_dynamics import PathDynamics
 from pathtrack.exceptions import SimulationDiverged, SolverError
 from pathtrack.planning.profile import PathProfile
@@ -99,9 +105,13 @@ class PathTrackingController(Controller):
         self._ks = float(gains.ks)
         self._x_desired = np.asarray(dynamics.coords.x_desired, dtype=float)
         self._s0, self._sf = dynamics.coords.s_range
+        self._s_range = (self._s0, self._sf)
         self._tau_min = dynamics.robot.tau_min
         self._tau_max = dynamics.robot.tau_max
         self._inv_limit = 1.0 / np.maximum(np.abs(self._tau_min), np.abs(self._tau_max))
+        self._tau_min_list = self._tau_min.tolist()
+        self._tau_max_list = self._tau_max.tolist()
+        self._inv_limit_list = self._inv_limit.tolist()
         self._s_hint: float | None = None
         self._integral = np.zeros(dim)
         self._ctrl_margin = 1.0 - controllable_margin
@@ -133,7 +143,7 @@ class PathTrackingController(Controller):
         s, sd = float(ps.p[-1]), float(ps.pd[-1])
         self._s_hint = s
         lam = self.progress(s)
-        if reached_end(s, sd, (self._s0, self._sf), self.dt):
+        if reached_end(s, sd, self._s_range, self.dt):
             return ControlOutput(tau=np.zeros_like(ps.b), status=ControlStatus.FINISHED,
                                  progress=lam, diagnostics={})
         error = self._x_desired - ps.p[:-1]
@@ -142,11 +152,13 @@ class PathTrackingController(Controller):
             xdd_c = xdd_c + self._Ki @ self._integral
         M_x, m_s = ps.M_tilde[:, :-1], ps.M_tilde[:, -1]
         lower, upper = ps.tau_lower, ps.tau_upper
-        lo, hi = sdd_interval(M_x, m_s, lower, upper, xdd_c)
+        # Eq (22) on Python floats: r = M~x xdd, then tau = r + m~s sdd + b~ below.
+        sigmas, lower_l, upper_l = m_s.tolist(), lower.tolist(), upper.tolist()
+        r = (M_x @ xdd_c).tolist()
+        lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
         status = ControlStatus.OK
         qp_time = 0.0
         if lo <= hi:
-            xdd_a = xdd_c
             if self._use_integral and max(map(abs, error.tolist())) <= self.integral_band:
                 # Conditional integration (anti-windup): only near the path and only
                 # while xdd_c is realised, so a large initial error does not wind it up.
@@ -160,27 +172,38 @@ class PathTrackingController(Controller):
                 xdd_a = pull_inside(xdd_c, reachable)
                 status = ControlStatus.FALLBACK
             qp_time = self.projector.last_solve_time
-            lo, hi = sdd_interval(M_x, m_s, lower, upper, xdd_a)
+            r = (M_x @ xdd_a).tolist()
+            lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
             if lo > hi:  # the projection sits on a vertex: lo and hi agree to round-off
                 lo = hi = 0.5 * (lo + hi)
         sdd_a = self._sdd(s, sd, lo, hi)
-        tau = M_x @ xdd_a + m_s * sdd_a + ps.b_tilde
-        # Largest excess over a limit, relative to the limit (<= 0 inside the box).
-        excess = float((np.maximum(tau - self._tau_max, self._tau_min - tau)
-                        * self._inv_limit).max())
+        # The torque of eq (16), its largest excess over a limit relative to the limit
+        # (<= 0 inside the box; NaN if tau is, as numpy's max gives) and tau clipped into
+        # the box (round-off only).
+        tau = []
+        excess = -math.inf
+        clipped = []
+        for r_i, sigma, b_i, t_min, t_max, w in zip(
+            r, sigmas, ps.b_tilde.tolist(), self._tau_min_list, self._tau_max_list,
+            self._inv_limit_list, strict=True,
+        ):
+            t = r_i + sigma * sdd_a + b_i
+            tau.append(t)
+            above, below = t - t_max, t_min - t
+            e = (above if above >= below else below) * w
+            if not e <= excess:  # also takes a NaN, which then sticks
+                excess = e if excess == excess else excess
+            clipped.append(t_max if t > t_max else (t_min if t < t_min else t))
         if excess > 1e-9:
             raise SimulationDiverged(
-                f"controller torque {tau} leaves the limits by {excess:.3g} (relative) at "
+                f"controller torque {np.array(tau)} leaves the limits by {excess:.3g} "
+                f"(relative) at "
                 f"s = {s:.6g}: the projection or the sdd interval is wrong"
             )
-        tau = np.minimum(np.maximum(tau, self._tau_min), self._tau_max)  # round-off only
         if status is ControlStatus.OK and excess > -1e-9:
             status = ControlStatus.SATURATED
-        return ControlOutput(
-            tau=tau,
-            status=status,
-            progress=lam,
-            diagnostics={"s": s, "sd": sd, "sdd": sdd_a, "qp_time": qp_time},
+        return ControlOutput._trusted(
+            np.array(clipped), status, lam, {"s": s, "sd": sd, "sdd": sdd_a, "qp_time": qp_time}
         )
 
     def _sdd(self, s: float, sd: float, lo: float, hi: float) -> float:

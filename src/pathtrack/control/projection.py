@@ -64,14 +64,27 @@ def sdd_interval(
         reachable. A joint with ``m~s_i = 0`` bounds nothing but makes the
         interval empty if its torque ``M~x_i xdd`` leaves the box.
     """
-    r = M_x @ xdd
-    lo_t = (lower - r).tolist()
-    hi_t = (upper - r).tolist()
-    sigmas = m_s.tolist()
-    scale = max(abs(v) for v in sigmas)
+    return interval_from_torques(
+        (M_x @ xdd).tolist(), m_s.tolist(), lower.tolist(), upper.tolist()
+    )
+
+
+def interval_from_torques(
+    r: list[float], sigmas: list[float], lower: list[float], upper: list[float]
+) -> tuple[float, float]:
+    """:func:`sdd_interval` on Python floats, given ``r = M~x xdd`` (for the control loop).
+
+    Args:
+        r: ``M~x xdd``, ``nv`` floats.
+        sigmas: ``m~s``, ``nv`` floats.
+        lower: ``tau_min - b~``, ``nv`` floats.
+        upper: ``tau_max - b~``, ``nv`` floats.
+    """
+    scale = max(map(abs, sigmas))
     tiny = 1e-12 * scale if scale > 0 else 1e-300
     lo, hi = -math.inf, math.inf
-    for sigma, a, b in zip(sigmas, lo_t, hi_t, strict=True):
+    for sigma, r_i, l_i, u_i in zip(sigmas, r, lower, upper, strict=True):
+        a, b = l_i - r_i, u_i - r_i
         if sigma > tiny:
             a, b = a / sigma, b / sigma
         elif sigma < -tiny:

@@ -156,19 +156,9 @@ class PathDynamics:
         b = robot.bias(q, v)
         M_tilde = M @ H
         b_tilde = b - M_tilde @ Jdot_v
-        return PathState(
-            p=p,
-            pd=pd,
-            J=J,
-            H=H,
-            Jdot_v=Jdot_v,
-            M=M,
-            b=b,
-            M_tilde=M_tilde,
-            b_tilde=b_tilde,
-            tau_lower=robot.tau_min - b_tilde,
-            tau_upper=robot.tau_max - b_tilde,
-        )
+        # positional: cheaper than keywords; the order of PathState's fields
+        return PathState(p, pd, J, H, Jdot_v, M, b, M_tilde, b_tilde,
+                         robot.tau_min - b_tilde, robot.tau_max - b_tilde)
 
     def path_jacobian(self, q: FloatArray, s_hint: float | None) -> tuple[FloatArray, FloatArray]:
         """Return ``(p, J)`` at ``q``: path coordinates (m,) and ``dp/dtheta`` (m, nv)."""
@@ -201,8 +191,9 @@ class PathDynamics:
     def _inverse(self, J: FloatArray, p: FloatArray) -> FloatArray:
         H = inv(J)
         # max-entry bound on the condition number: cheap, and enough to spot a singularity
-        # (Python's max over the few entries beats two numpy reductions at this size)
-        cond = max(map(abs, J.ravel().tolist())) * max(map(abs, H.ravel().tolist())) * J.shape[0]
+        # (Python's max and min over the few entries beat numpy reductions at this size)
+        J_l, H_l = J.ravel().tolist(), H.ravel().tolist()
+        cond = max(max(J_l), -min(J_l)) * max(max(H_l), -min(H_l)) * J.shape[0]
         if not cond <= self.cond_max:
             raise KinematicsError(
                 f"the path Jacobian J = J1^-1 J2 is singular at s = {p[-1]:.6g} "

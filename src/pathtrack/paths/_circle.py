@@ -80,6 +80,9 @@ class CircleCoordinates(PathCoordinates):
             )
         self.min_radius = min_radius
         self.x_desired = frozen([radius, 0.0])
+        # Python copies of the (read-only) frame for the per-call scalar arithmetic
+        self._center_list = self.center.tolist()
+        self._rotation_rows = self.rotation.tolist()
 
     # ------------------------------------------------------------------ helpers
     def _theta(self, s: float) -> float:
@@ -87,7 +90,17 @@ class CircleCoordinates(PathCoordinates):
 
     def _to_local(self, y: list[float]) -> list[float]:
         """Return ``R^T (y - c)`` as three floats."""
-        return ((np.array(y) - self.center) @ self.rotation).tolist()
+        c0, c1, c2 = self._center_list
+        d0, d1, d2 = y[0] - c0, y[1] - c1, y[2] - c2
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rotation_rows
+        return [d0 * r00 + d1 * r10 + d2 * r20, d0 * r01 + d1 * r11 + d2 * r21,
+                d0 * r02 + d1 * r12 + d2 * r22]
+
+    def _rotate(self, u0: float, u1: float, u2: float) -> list[float]:
+        """Return ``R u`` as three floats."""
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rotation_rows
+        return [r00 * u0 + r01 * u1 + r02 * u2, r10 * u0 + r11 * u1 + r12 * u2,
+                r20 * u0 + r21 * u1 + r22 * u2]
 
     def _check_distance(self, dist: float, what: str, s: float | None) -> None:
         if dist < self.min_radius:

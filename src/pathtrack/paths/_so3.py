@@ -86,6 +86,22 @@ def jacobian_coefficients(q: float) -> tuple[float, float, float, float]:
     return a, b, a_q, b_q
 
 
+def _rate_coefficients(q: float) -> tuple[float, float, float]:
+    """Return ``(b, da/dq, db/dq)`` of :func:`jacobian_coefficients`, the same floats
+    (its Horner steps, unrolled: ``c0 + q (c1 + q (...))``)."""
+    if q < _SERIES_Q:
+        B, AQ, BQ = _B, _AQ, _BQ
+        b = B[0] + q * (B[1] + q * (B[2] + q * (B[3] + q * (B[4] + q * (
+            B[5] + q * (B[6] + q * (B[7] + q * B[8])))))))
+        a_q = AQ[0] + q * (AQ[1] + q * (AQ[2] + q * (AQ[3] + q * (
+            AQ[4] + q * (AQ[5] + q * (AQ[6] + q * AQ[7]))))))
+        b_q = BQ[0] + q * (BQ[1] + q * (BQ[2] + q * (BQ[3] + q * (
+            BQ[4] + q * (BQ[5] + q * (BQ[6] + q * BQ[7]))))))
+        return b, a_q, b_q
+    _, b, a_q, b_q = jacobian_coefficients(q)
+    return b, a_q, b_q
+
+
 def cross(u: list[float], v: list[float]) -> list[float]:
     """Return ``u x v`` for 3-vectors given as sequences of floats (faster than np.cross)."""
     return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
@@ -108,13 +124,14 @@ def right_jacobian_rate(e: Sequence[float], ed: Sequence[float]) -> list[float]:
     Returns:
         The product as three floats, in [rad/s^2].
     """
-    ev = [float(v) for v in e]
-    edv = [float(v) for v in ed]
-    q = ev[0] * ev[0] + ev[1] * ev[1] + ev[2] * ev[2]
-    _, b, a_q, b_q = jacobian_coefficients(q)
-    qd = 2.0 * (ev[0] * edv[0] + ev[1] * edv[1] + ev[2] * edv[2])
-    exed = cross(ev, edv)
-    e_exed = cross(ev, exed)
-    ed_exed = cross(edv, exed)
+    e0, e1, e2 = float(e[0]), float(e[1]), float(e[2])
+    d0, d1, d2 = float(ed[0]), float(ed[1]), float(ed[2])
+    b, a_q, b_q = _rate_coefficients(e0 * e0 + e1 * e1 + e2 * e2)
+    qd = 2.0 * (e0 * d0 + e1 * d1 + e2 * d2)
+    x0, x1, x2 = e1 * d2 - e2 * d1, e2 * d0 - e0 * d2, e0 * d1 - e1 * d0  # e x ed
     ad, bd = a_q * qd, b_q * qd
-    return [-ad * exed[k] + bd * e_exed[k] + b * ed_exed[k] for k in range(3)]
+    return [
+        -ad * x0 + bd * (e1 * x2 - e2 * x1) + b * (d1 * x2 - d2 * x1),
+        -ad * x1 + bd * (e2 * x0 - e0 * x2) + b * (d2 * x0 - d0 * x2),
+        -ad * x2 + bd * (e0 * x1 - e1 * x0) + b * (d0 * x1 - d1 * x0),
+    ]

@@ -67,7 +67,12 @@ class CylindricalCircle(CircleCoordinates):
         theta = self._theta(s)
         c, sn = math.cos(theta), math.sin(theta)
         sr = self.sigma * rho
-        return self.rotation @ np.array([[c, 0.0, -sr * sn], [sn, 0.0, sr * c], [0.0, 1.0, 0.0]])
+        a, b = -sr * sn, sr * c
+        # R [[c, 0, a], [sn, 0, b], [0, 1, 0]]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rotation_rows
+        return np.array([[r00 * c + r01 * sn, r02, r00 * a + r01 * b],
+                         [r10 * c + r11 * sn, r12, r10 * a + r11 * b],
+                         [r20 * c + r21 * sn, r22, r20 * a + r21 * b]])
 
     def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
         """Return ``J1dot @ pd``, shape ``(3,)``, in [m/s^2].
@@ -82,4 +87,4 @@ class CylindricalCircle(CircleCoordinates):
         c, sn = math.cos(theta), math.sin(theta)
         k = 2.0 * self.sigma * rhod * sd
         w = rho * sd * sd
-        return self.rotation @ np.array([-k * sn - w * c, k * c - w * sn, 0.0])
+        return np.array(self._rotate(-k * sn - w * c, k * c - w * sn, 0.0))

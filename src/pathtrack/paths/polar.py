@@ -85,15 +85,15 @@ class PolarCircle(PathCoordinates):
         return np.array([r, nearest_branch(s_raw, s_hint, self.s_range)])
 
     def jacobian(self, p: FloatArray) -> FloatArray:
-        r, s = p
+        r, s = p.tolist() if type(p) is np.ndarray else p  # Python floats compute faster
         theta = self._theta(s)
         c, sn = math.cos(theta), math.sin(theta)
         sig = self.sigma
         return np.array([[c, -sig * r * sn], [sn, sig * r * c]])
 
     def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
-        r, s = p
-        rd, sd = pd
+        r, s = p.tolist() if type(p) is np.ndarray else p  # Python floats compute faster
+        rd, sd = pd.tolist() if type(pd) is np.ndarray else pd
         theta = self._theta(s)
         c, sn = math.cos(theta), math.sin(theta)
         k = 2.0 * self.sigma * rd * sd

@@ -164,19 +164,27 @@ class PoseCoordinates(PathCoordinates):
         self.s_range = position.s_range
         self.s_unit = position.s_unit
         self.s_domain = position.s_domain
-        # (e, s) of the last evaluation and its (R_d, w_d, dw_d, R, J_r): the control
-        # loop calls to_path, jacobian and drift at the same p, and these terms
+        # (e, s) of the last evaluation and its terms (see _terms): the control loop
+        # calls to_path, jacobian and drift at the same p, and these terms
         # (orientation schedule, Exp3, Jexp3) are most of their cost.
         self._cache_key: tuple[float, ...] | None = None
-        self._cache: tuple[FloatArray, ...] = ()
+        self._cache: tuple = ()
 
-    def _terms(self, e: list[float], s: float) -> tuple[FloatArray, ...]:
-        """Return ``(R_d, w_d, dw_d, R, J_r(e))`` at ``(e, s)``, reusing the last call's."""
+    def _set_terms(self, e_array: FloatArray, R_d: FloatArray, w_d: FloatArray,
+                   dw_d: FloatArray) -> tuple:
+        """Compute and store the terms of :meth:`_terms` (the caller sets the key)."""
+        R = R_d @ pin.exp3(e_array)
+        RJ = R @ pin.Jexp3(e_array)
+        self._cache = (w_d.tolist(), dw_d.tolist(), R.tolist(), RJ.tolist())
+        return self._cache
+
+    def _terms(self, e: list[float], s: float) -> tuple:
+        """Return ``(w_d, dw_d, R, R J_r(e))`` at ``(e, s)`` as Python lists (matrices by
+        rows), reusing the last call's."""
         key = (e[0], e[1], e[2], s)
         if key != self._cache_key:
             R_d, w_d, dw_d = self.orientation.evaluate(s)
-            e_array = np.array(e)
-            self._cache = (R_d, w_d, dw_d, R_d @ pin.exp3(e_array), pin.Jexp3(e_array))
+            self._set_terms(np.array(e), R_d, w_d, dw_d)
             self._cache_key = key
         return self._cache
 
@@ -213,18 +221,19 @@ class PoseCoordinates(PathCoordinates):
         The quaternion is normalised; the position system picks the branch of ``s``.
         """
         v = as_floats(y, 7, "operational point y")
-        q = np.array(v[3:7])
-        norm = math.sqrt(float(q @ q))
+        qx, qy, qz, qw = v[3:7]
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         if not norm > 1e-9:
-            raise ShapeError(f"the quaternion of y must be non-zero, got {q.tolist()}")
-        R = pin.Quaternion(q / norm).matrix()
+            raise ShapeError(f"the quaternion of y must be non-zero, got {v[3:7]}")
+        R = pin.Quaternion(qw / norm, qx / norm, qy / norm, qz / norm).matrix()  # (w, x, y, z)
         x0, x1, s = self.position.to_path(np.array(v[:3]), s_hint).tolist()
         R_d, w_d, dw_d = self.orientation.evaluate(s)
         e_array = pin.log3(R_d.T @ R)
         e = e_array.tolist()
         self._check_angle(e, s)
+        self._cache_key = None  # in case of an exception below
+        self._set_terms(e_array, R_d, w_d, dw_d)
         self._cache_key = (e[0], e[1], e[2], s)
-        self._cache = (R_d, w_d, dw_d, R_d @ pin.exp3(e_array), pin.Jexp3(e_array))
         return np.array([x0, x1, e[0], e[1], e[2], s])
 
     def jacobian(self, p: FloatArray) -> FloatArray:
@@ -234,14 +243,17 @@ class PoseCoordinates(PathCoordinates):
         the ``e`` columns and ``w_d(s)`` in the ``s`` column.
         """
         pos, e = self._split(p, "path coordinates p")
-        J_pos = self.position.jacobian(np.array(pos))
-        _, w_d, _, R, J_r = self._terms(e, pos[2])
-        J = np.zeros((6, 6))
-        J[:3, :2] = J_pos[:, :2]
-        J[:3, 5] = J_pos[:, 2]
-        J[3:, 2:5] = R @ J_r
-        J[3:, 5] = w_d
-        return J
+        J0, J1, J2 = self.position.jacobian(np.array(pos)).tolist()
+        w_d, _, _, RJ = self._terms(e, pos[2])
+        R0, R1, R2 = RJ
+        return np.array([
+            J0[0], J0[1], 0.0, 0.0, 0.0, J0[2],
+            J1[0], J1[1], 0.0, 0.0, 0.0, J1[2],
+            J2[0], J2[1], 0.0, 0.0, 0.0, J2[2],
+            0.0, 0.0, R0[0], R0[1], R0[2], w_d[0],
+            0.0, 0.0, R1[0], R1[1], R1[2], w_d[1],
+            0.0, 0.0, R2[0], R2[1], R2[2], w_d[2],
+        ]).reshape(6, 6)  # a flat list converts faster than a nested one
 
     def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
         """Return ``J1dot @ pd``, shape ``(6,)``: ``(a_lin, alpha)`` in [m/s^2], [rad/s^2].
@@ -253,11 +265,14 @@ class PoseCoordinates(PathCoordinates):
         pos, e = self._split(p, "path coordinates p")
         pos_d, ed = self._split(pd, "path velocity pd")
         sd = pos_d[2]
-        out = np.empty(6)
-        out[:3] = self.position.drift(np.array(pos), np.array(pos_d))
-        _, w_d, dw_d, R, J_r = self._terms(e, pos[2])
-        omega_e = (R @ (J_r @ np.array(ed))).tolist()  # R J_r(e) ed
-        transport = cross((sd * w_d).tolist(), omega_e)  # sd w_d x (R J_r ed)
-        rate = np.array(right_jacobian_rate(e, ed)) @ R.T  # R (J_r' ed)
-        out[3:] = (sd * sd) * dw_d + np.array(transport) + rate
-        return out
+        linear = self.position.drift(np.array(pos), np.array(pos_d)).tolist()
+        w_d, dw_d, R, RJ = self._terms(e, pos[2])
+        e0, e1, e2 = ed
+        omega_e = [r[0] * e0 + r[1] * e1 + r[2] * e2 for r in RJ]  # R J_r(e) ed
+        transport = cross([sd * w for w in w_d], omega_e)  # sd w_d x (R J_r ed)
+        j0, j1, j2 = right_jacobian_rate(e, ed)
+        sd2 = sd * sd
+        return np.array(linear + [
+            sd2 * dw_d[k] + transport[k] + (R[k][0] * j0 + R[k][1] * j1 + R[k][2] * j2)
+            for k in range(3)
+        ])  # the last term is R (J_r' ed)

@@ -251,10 +251,10 @@ class RobotModel:
         placement = pin.updateFramePlacement(model, data, fid)
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
-        R = placement.rotation
-        y = _operational_point(placement, space)
         rows = _ROWS[space]
-        return ToolKinematics(y=y, jacobian=J6[rows], drift=acc[rows], rotation=R)
+        # positional: cheaper than keywords; y, jacobian, drift, rotation
+        return ToolKinematics(_operational_point(placement, space), J6[rows], acc[rows],
+                              placement.rotation)
 
     def operational_point(self, q: FloatArray, space: OperationalSpace) -> FloatArray:
         """Return the tool's operational point ``y(q)``, shape ``(space.point_size,)``."""
@@ -305,7 +305,7 @@ _ROWS = {
 def _operational_point(placement: pin.SE3, space: OperationalSpace) -> FloatArray:
     t = placement.translation
     if space is OperationalSpace.PLANAR:
-        return np.array([t[0], t[1]])
+        return t[:2].copy()
     if space is OperationalSpace.PLANAR_HEADING:
         R = placement.rotation
         return np.array([t[0], t[1], math.atan2(R[1, 0], R[0, 0])])
