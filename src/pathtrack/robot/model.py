@@ -133,7 +133,7 @@ class RobotModel:
         return "\n".join(lines)
 
     def copy(self) -> RobotModel:
-        """Return an independent model with its own ``pin.Data``."""
+        """Return a copy with its own ``pin.Data`` (the ``pin.Model`` is shared, never mutated)."""
         other = object.__new__(RobotModel)
         other.__dict__.update(self.__dict__)
         other.data = self.model.createData()
