@@ -23,11 +23,14 @@ here is written for one robot or one path: everything comes from the
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
+
+import numpy as np
 
 from pathtrack._linalg import inv
 from pathtrack.arrays import FloatArray
-from pathtrack.exceptions import KinematicsError, ModelError
+from pathtrack.exceptions import KinematicsError, ModelError, ShapeError
 from pathtrack.paths.base import PathCoordinates
 from pathtrack.robot.model import RobotModel
 
@@ -103,7 +106,7 @@ class PathDynamics:
         robot: The robot model (its ``friction`` enters ``b``).
         coords: The path coordinate system; its operational space sets which
             tool coordinates are used.
-        cond_max: Largest accepted 1-norm condition number of ``J``; beyond it
+        cond_max: Largest accepted (Frobenius) condition number of ``J``; beyond it
             the arm is taken as singular (stretched out, or at the centre of
             a polar system) and :class:`KinematicsError` is raised.
 
@@ -141,19 +144,27 @@ class PathDynamics:
             s_hint: The previous ``s`` (keeps s on its branch), or None.
 
         Raises:
+            ShapeError: If ``q`` or ``v`` has a NaN or an infinite entry.
             KinematicsError: If ``J`` is singular or worse conditioned than ``cond_max``.
             PathDomainError: If the tool is where the path coordinates are undefined.
         """
         robot, coords = self.robot, self.coords
-        kin = robot.tool_kinematics(q, v, self.space)
-        p = coords.to_path(kin.y, s_hint)
-        J1_inv = inv(coords.jacobian(p))
+        # one check for NaN or inf anywhere in the state (a sum of finite floats is finite)
+        if not math.isfinite(sum(q.tolist()) + sum(v.tolist())):
+            raise ShapeError(
+                f"the joint state must be finite, got q = {np.asarray(q).tolist()}, "
+                f"v = {np.asarray(v).tolist()}"
+            )
+        kin = robot.tool_dynamics(q, v, self.space)
+        p, J1 = coords.frame(kin.y, s_hint)
+        J1_inv = inv(J1)
         J = J1_inv @ kin.jacobian  # (m, nv)
         H = self._inverse(J, p)
         pd = J @ v
-        Jdot_v = J1_inv @ (kin.drift - coords.drift(p, pd))
-        M = robot.mass_matrix(q)
-        b = robot.bias(q, v)
+        # the coordinates' float kernel: p and pd are already checked and finite
+        drift = coords._drift_floats(p.tolist(), pd.tolist())
+        Jdot_v = J1_inv @ (kin.drift - np.array(drift))
+        M, b = kin.M, kin.b
         M_tilde = M @ H
         b_tilde = b - M_tilde @ Jdot_v
         # positional: cheaper than keywords; the order of PathState's fields
@@ -190,10 +201,10 @@ class PathDynamics:
 
     def _inverse(self, J: FloatArray, p: FloatArray) -> FloatArray:
         H = inv(J)
-        # max-entry bound on the condition number: cheap, and enough to spot a singularity
-        # (Python's max and min over the few entries beat numpy reductions at this size)
-        J_l, H_l = J.ravel().tolist(), H.ravel().tolist()
-        cond = max(max(J_l), -min(J_l)) * max(max(H_l), -min(H_l)) * J.shape[0]
+        # Frobenius condition number ||J||_F ||H||_F (>= the 2-norm one): two dot
+        # products, cheap, and enough to spot a singularity (NaN if J is singular)
+        J_flat, H_flat = J.ravel(), H.ravel()
+        cond = math.sqrt(float(J_flat @ J_flat) * float(H_flat @ H_flat))
         if not cond <= self.cond_max:
             raise KinematicsError(
                 f"the path Jacobian J = J1^-1 J2 is singular at s = {p[-1]:.6g} "

@@ -16,12 +16,12 @@ import numpy.typing as npt
 from pathtrack.arrays import as_vector, frozen
 from pathtrack.exceptions import PathDefinitionError, PathDomainError
 from pathtrack.paths._angles import TWO_PI
+from pathtrack.paths._kernels import KernelCoordinates
 from pathtrack.paths._so3 import as_rotation
-from pathtrack.paths.base import PathCoordinates
 from pathtrack.robot.spaces import OperationalSpace
 
 
-class CircleCoordinates(PathCoordinates):
+class CircleCoordinates(KernelCoordinates):
     """Base of :class:`CylindricalCircle` and :class:`SphericalCircle` (POSITION space).
 
     Args:

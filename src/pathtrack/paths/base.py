@@ -106,6 +106,38 @@ class PathCoordinates(abc.ABC):
             pd: Their time derivative, shape ``(m,)``.
         """
 
+    def frame(self, y: FloatArray, s_hint: float | None = None) -> tuple[FloatArray, FloatArray]:
+        """Return ``(p, J1)`` at the operational point ``y``: :meth:`to_path` and
+        :meth:`jacobian` in one call (the control loop's entry).
+
+        Args:
+            y: Operational point, shape ``(space.point_size,)``.
+            s_hint: As for :meth:`to_path`.
+
+        Returns:
+            ``p``, shape ``(m,)``, and ``J1 = dy/dp`` there, shape ``(m, m)``.
+        """
+        p = self.to_path(y, s_hint)
+        return p, self.jacobian(p)
+
+    # ------------------------------------------------------------ float kernels
+    # Unchecked versions of the contract on Python floats, for the package's hot
+    # paths: composite systems (pose, heading) call their position system's, and
+    # PathDynamics calls ``_drift_floats``. The defaults go through the public
+    # methods; the shipped families (see ``_kernels.KernelCoordinates``) are
+    # written as these kernels, and their public methods check input and convert.
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """:meth:`to_path` on a list of floats (no shape or finiteness check)."""
+        return self.to_path(np.array(y), s_hint).tolist()
+
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """:meth:`jacobian` on a list of floats, row-major, ``m * m`` floats."""
+        return self.jacobian(np.array(p)).ravel().tolist()
+
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """:meth:`drift` on lists of floats."""
+        return self.drift(np.array(p), np.array(pd)).tolist()
+
     # ------------------------------------------------------------------ helpers
     def path_point(self, s: float) -> FloatArray:
         """Return the operational point of the desired path at ``s``."""

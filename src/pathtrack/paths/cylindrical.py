@@ -53,38 +53,33 @@ class CylindricalCircle(CircleCoordinates):
             [rho * math.cos(theta), rho * math.sin(theta), z]
         )
 
-    def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
-        """Return ``[rho, z, s]`` ([m], [m], [rad]) of the point ``y`` (shape ``(3,)``, [m])."""
-        u0, u1, z = self._to_local(as_floats(y, 3, "operational point y"))
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """``[rho, z, s]`` ([m], [m], [rad]) of the point ``y`` ([m])."""
+        u0, u1, z = self._to_local(y)
         rho = math.hypot(u0, u1)
         self._check_distance(rho, "axis", s_hint)
         s_raw = self.sigma * (math.atan2(u1, u0) - self.start_angle)
-        return np.array([rho, z, nearest_branch(s_raw, s_hint, self.s_range)])
+        return [rho, z, nearest_branch(s_raw, s_hint, self.s_range)]
 
-    def jacobian(self, p: FloatArray) -> FloatArray:
-        """Return ``J1 = dy/d[rho, z, s]``, shape ``(3, 3)``; columns in [-], [-], [m/rad]."""
-        rho, _, s = as_floats(p, 3, "path coordinates p")
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """``J1 = dy/d[rho, z, s]``, row-major; columns in [-], [-], [m/rad]."""
+        rho, _, s = p
         theta = self._theta(s)
         c, sn = math.cos(theta), math.sin(theta)
         sr = self.sigma * rho
         a, b = -sr * sn, sr * c
         # R [[c, 0, a], [sn, 0, b], [0, 1, 0]]
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rotation_rows
-        return np.array([[r00 * c + r01 * sn, r02, r00 * a + r01 * b],
-                         [r10 * c + r11 * sn, r12, r10 * a + r11 * b],
-                         [r20 * c + r21 * sn, r22, r20 * a + r21 * b]])
+        return [r00 * c + r01 * sn, r02, r00 * a + r01 * b,
+                r10 * c + r11 * sn, r12, r10 * a + r11 * b,
+                r20 * c + r21 * sn, r22, r20 * a + r21 * b]
 
-    def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
-        """Return ``J1dot @ pd``, shape ``(3,)``, in [m/s^2].
-
-        Args:
-            p: ``[rho, z, s]``, shape ``(3,)``, in [m], [m], [rad].
-            pd: ``[rhod, zd, sd]``, shape ``(3,)``, in [m/s], [m/s], [rad/s].
-        """
-        rho, _, s = as_floats(p, 3, "path coordinates p")
-        rhod, _, sd = as_floats(pd, 3, "path velocity pd")
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """``J1dot @ pd`` in [m/s^2] for ``p = [rho, z, s]``, ``pd = [rhod, zd, sd]``."""
+        rho, _, s = p
+        rhod, _, sd = pd
         theta = self._theta(s)
         c, sn = math.cos(theta), math.sin(theta)
         k = 2.0 * self.sigma * rhod * sd
         w = rho * sd * sd
-        return np.array(self._rotate(-k * sn - w * c, k * c - w * sn, 0.0))
+        return self._rotate(-k * sn - w * c, k * c - w * sn, 0.0)

@@ -24,12 +24,13 @@ import numpy.typing as npt
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.exceptions import PathDefinitionError, PathDomainError, ShapeError
 from pathtrack.paths._checks import as_floats, check_position_system
+from pathtrack.paths._kernels import KernelCoordinates
 from pathtrack.paths._smoothstep import KeySchedule, increments
 from pathtrack.paths.base import PathCoordinates
 from pathtrack.robot.spaces import OperationalSpace, wrap_angle
 
 
-class HeadingCoordinates(PathCoordinates):
+class HeadingCoordinates(KernelCoordinates):
     """Path coordinates of a planar position and a heading.
 
     Args:
@@ -99,31 +100,20 @@ class HeadingCoordinates(PathCoordinates):
         y = self.position.to_operational(np.array([x, s]))
         return np.array([y[0], y[1], wrap_angle(self.heading_profile(s)[0] + e)])
 
-    def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
-        """Return ``p = [x_pos, e_phi, s]`` of ``y = [position, phi]`` (phi any finite angle)."""
-        v = as_floats(y, 3, "operational point y")
-        x, s = self.position.to_path(np.array(v[:2]), s_hint).tolist()
-        return np.array([x, wrap_angle(v[2] - self.heading_profile(s)[0]), s])
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """``p = [x_pos, e_phi, s]`` of ``y = [position, phi]`` (phi any finite angle)."""
+        x, s = self.position._path_floats(y[:2], s_hint)
+        return [x, wrap_angle(y[2] - self.heading_profile(s)[0]), s]
 
-    def jacobian(self, p: FloatArray) -> FloatArray:
-        """Return ``J1``, shape ``(3, 3)``: ``[[J_pos x, 0, J_pos s], [0, 1, phi_d']]``."""
-        x, _, s = as_floats(p, 3, "path coordinates p")
-        J_pos = self.position.jacobian(np.array([x, s]))
-        J = np.zeros((3, 3))
-        J[:2, 0] = J_pos[:, 0]
-        J[:2, 2] = J_pos[:, 1]
-        J[2, 1] = 1.0
-        J[2, 2] = self.heading_profile(s)[1]
-        return J
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """``J1``, row-major: ``[[J_pos x, 0, J_pos s], [0, 1, phi_d']]``."""
+        x, _, s = p
+        J = self.position._jacobian_flat([x, s])
+        return [J[0], 0.0, J[1], J[2], 0.0, J[3], 0.0, 1.0, self.heading_profile(s)[1]]
 
-    def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
-        """Return ``J1dot @ pd = [position drift, phi_d'' sd^2]``, shape ``(3,)``.
-
-        Args:
-            p: ``[x_pos, e_phi, s]``, shape ``(3,)``.
-            pd: Their rates, shape ``(3,)``, per second.
-        """
-        x, _, s = as_floats(p, 3, "path coordinates p")
-        xd, _, sd = as_floats(pd, 3, "path velocity pd")
-        a = self.position.drift(np.array([x, s]), np.array([xd, sd]))
-        return np.array([a[0], a[1], self.heading_profile(s)[2] * sd * sd])
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """``J1dot @ pd = [position drift, phi_d'' sd^2]`` for ``p = [x_pos, e_phi, s]``."""
+        x, _, s = p
+        xd, _, sd = pd
+        a = self.position._drift_floats([x, s], [xd, sd])
+        return [a[0], a[1], self.heading_profile(s)[2] * sd * sd]

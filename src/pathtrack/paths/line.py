@@ -22,7 +22,7 @@ from pathtrack.arrays import FloatArray, as_vector, frozen
 from pathtrack.exceptions import PathDefinitionError, ShapeError
 from pathtrack.paths._checks import as_floats
 from pathtrack.paths._frames import first_normal
-from pathtrack.paths.base import PathCoordinates
+from pathtrack.paths._kernels import KernelCoordinates
 from pathtrack.robot.spaces import OperationalSpace
 
 #: Default ``extension`` as a fraction of the length.
@@ -39,7 +39,7 @@ def check_extension(extension: float | None, length: float) -> float:
     return ext
 
 
-class StraightLine(PathCoordinates):
+class StraightLine(KernelCoordinates):
     """Path coordinates along the segment from ``start`` to ``end``.
 
     Args:
@@ -98,6 +98,9 @@ class StraightLine(PathCoordinates):
         self.s_domain = (-ext, length + ext)
         self._J = frozen(np.column_stack([N, t]))
         self._d = d
+        self._start_list = y0.tolist()
+        self._columns = self._J.T.tolist()  # N's columns, then t
+        self._J_flat = self._J.ravel().tolist()
 
     def _check(self, p: npt.ArrayLike) -> FloatArray:
         values = as_floats(p, self._d, "path coordinates p")
@@ -108,20 +111,19 @@ class StraightLine(PathCoordinates):
         """Return ``y = start + N x + s t``, shape ``(d,)``, in [m]."""
         return self.start + self._J @ self._check(p)
 
-    def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
-        """Return ``p = [x, s]`` in [m] (``s_hint`` is not needed: one branch)."""
-        y = np.array(as_floats(y, self._d, "operational point y"))
-        p = self._J.T @ (y - self.start)
-        self.check_s(float(p[-1]))
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """``p = [x, s]`` in [m] of ``y`` (``s_hint`` is not needed: one branch)."""
+        d = [a - b for a, b in zip(y, self._start_list, strict=True)]
+        p = [sum(c * e for c, e in zip(column, d, strict=True)) for column in self._columns]
+        self.check_s(p[-1])
         return p
 
-    def jacobian(self, p: FloatArray) -> FloatArray:
-        """Return ``J1 = [N, t]``, shape ``(d, d)``, [-]."""
-        self._check(p)
-        return self._J.copy()
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """``J1 = [N, t]``, row-major, [-]."""
+        self.check_s(p[-1])
+        return list(self._J_flat)
 
-    def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
-        """Return ``J1dot @ pd = 0``, shape ``(d,)``, in [m/s^2]."""
-        self._check(p)
-        as_floats(pd, self._d, "path velocity pd")
-        return np.zeros(self._d)
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """``J1dot @ pd = 0``, in [m/s^2]."""
+        self.check_s(p[-1])
+        return [0.0] * self._d

@@ -15,11 +15,11 @@ import numpy.typing as npt
 from pathtrack.arrays import FloatArray, as_vector, frozen
 from pathtrack.exceptions import PathDefinitionError, PathDomainError
 from pathtrack.paths._angles import TWO_PI, nearest_branch
-from pathtrack.paths.base import PathCoordinates
+from pathtrack.paths._kernels import KernelCoordinates
 from pathtrack.robot.spaces import OperationalSpace
 
 
-class PolarCircle(PathCoordinates):
+class PolarCircle(KernelCoordinates):
     """Polar path coordinates for a circle in the xy plane.
 
     Args:
@@ -58,6 +58,7 @@ class PolarCircle(PathCoordinates):
         self.start_angle = float(start_angle)
         self.sigma = -1.0 if clockwise else 1.0
         self.min_radius = self.radius / 10.0 if min_radius is None else float(min_radius)
+        self._center_list = self.center.tolist()
 
     def _theta(self, s: float) -> float:
         return self.start_angle + self.sigma * s
@@ -77,25 +78,29 @@ class PolarCircle(PathCoordinates):
         theta = self._theta(s)
         return self.center + r * np.array([math.cos(theta), math.sin(theta)])
 
-    def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
-        dx, dy = y[0] - self.center[0], y[1] - self.center[1]
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """``[r, s]`` ([m], [rad]) of the point ``y`` ([m])."""
+        c0, c1 = self._center_list
+        dx, dy = y[0] - c0, y[1] - c1
         r = math.hypot(dx, dy)
         self._check_radius(r, s_hint)
         s_raw = self.sigma * (math.atan2(dy, dx) - self.start_angle)
-        return np.array([r, nearest_branch(s_raw, s_hint, self.s_range)])
+        return [r, nearest_branch(s_raw, s_hint, self.s_range)]
 
-    def jacobian(self, p: FloatArray) -> FloatArray:
-        r, s = p.tolist() if type(p) is np.ndarray else p  # Python floats compute faster
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """``J1 = dy/d[r, s]``, row-major; columns [-], [m/rad]."""
+        r, s = p
         theta = self._theta(s)
         c, sn = math.cos(theta), math.sin(theta)
         sig = self.sigma
-        return np.array([[c, -sig * r * sn], [sn, sig * r * c]])
+        return [c, -sig * r * sn, sn, sig * r * c]
 
-    def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
-        r, s = p.tolist() if type(p) is np.ndarray else p  # Python floats compute faster
-        rd, sd = pd.tolist() if type(pd) is np.ndarray else pd
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """``J1dot @ pd`` in [m/s^2] for ``p = [r, s]``, ``pd = [rd, sd]``."""
+        r, s = p
+        rd, sd = pd
         theta = self._theta(s)
         c, sn = math.cos(theta), math.sin(theta)
         k = 2.0 * self.sigma * rd * sd
         w = r * sd * sd
-        return np.array([-k * sn - w * c, k * c - w * sn])
+        return [-k * sn - w * c, k * c - w * sn]

@@ -37,6 +37,7 @@ import pinocchio as pin
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.exceptions import PathDefinitionError, PathDomainError, ShapeError
 from pathtrack.paths._checks import as_floats, check_position_system
+from pathtrack.paths._kernels import KernelCoordinates
 from pathtrack.paths._smoothstep import KeySchedule
 from pathtrack.paths._so3 import as_rotation, cross, right_jacobian_rate
 from pathtrack.paths.base import PathCoordinates
@@ -134,7 +135,7 @@ class KeyOrientations(DesiredOrientation):
         return self.rotations[i] @ pin.exp3(sigma * self._steps[i]), d_sigma * axis, dd_sigma * axis
 
 
-class PoseCoordinates(PathCoordinates):
+class PoseCoordinates(KernelCoordinates):
     """Path coordinates of a pose: a 3-D position system plus an orientation error.
 
     Args:
@@ -170,10 +171,10 @@ class PoseCoordinates(PathCoordinates):
         self._cache_key: tuple[float, ...] | None = None
         self._cache: tuple = ()
 
-    def _set_terms(self, e_array: FloatArray, R_d: FloatArray, w_d: FloatArray,
+    def _set_terms(self, e_array: FloatArray, R: FloatArray, w_d: FloatArray,
                    dw_d: FloatArray) -> tuple:
-        """Compute and store the terms of :meth:`_terms` (the caller sets the key)."""
-        R = R_d @ pin.exp3(e_array)
+        """Compute and store the terms of :meth:`_terms` at the orientation ``R`` (the
+        caller sets the key)."""
         RJ = R @ pin.Jexp3(e_array)
         self._cache = (w_d.tolist(), dw_d.tolist(), R.tolist(), RJ.tolist())
         return self._cache
@@ -184,7 +185,8 @@ class PoseCoordinates(PathCoordinates):
         key = (e[0], e[1], e[2], s)
         if key != self._cache_key:
             R_d, w_d, dw_d = self.orientation.evaluate(s)
-            self._set_terms(np.array(e), R_d, w_d, dw_d)
+            e_array = np.array(e)
+            self._set_terms(e_array, R_d @ pin.exp3(e_array), w_d, dw_d)
             self._cache_key = key
         return self._cache
 
@@ -215,64 +217,60 @@ class PoseCoordinates(PathCoordinates):
         R = self.orientation.evaluate(pos[2])[0] @ pin.exp3(np.array(e))
         return np.concatenate([y_pos, pin.Quaternion(R).coeffs()])
 
-    def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
-        """Return ``p = [x_pos, e, s]`` of the pose ``y`` (XYZQUAT, shape ``(7,)``).
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """``p = [x_pos, e, s]`` of the pose ``y`` (XYZQUAT).
 
         The quaternion is normalised; the position system picks the branch of ``s``.
         """
-        v = as_floats(y, 7, "operational point y")
-        qx, qy, qz, qw = v[3:7]
+        qx, qy, qz, qw = y[3:7]
         norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         if not norm > 1e-9:
-            raise ShapeError(f"the quaternion of y must be non-zero, got {v[3:7]}")
+            raise ShapeError(f"the quaternion of y must be non-zero, got {y[3:7]}")
         R = pin.Quaternion(qw / norm, qx / norm, qy / norm, qz / norm).matrix()  # (w, x, y, z)
-        x0, x1, s = self.position.to_path(np.array(v[:3]), s_hint).tolist()
+        x0, x1, s = self.position._path_floats(y[:3], s_hint)
         R_d, w_d, dw_d = self.orientation.evaluate(s)
         e_array = pin.log3(R_d.T @ R)
         e = e_array.tolist()
         self._check_angle(e, s)
         self._cache_key = None  # in case of an exception below
-        self._set_terms(e_array, R_d, w_d, dw_d)
+        self._set_terms(e_array, R, w_d, dw_d)  # R = R_d Exp3(e) to round-off
         self._cache_key = (e[0], e[1], e[2], s)
-        return np.array([x0, x1, e[0], e[1], e[2], s])
+        return [x0, x1, e[0], e[1], e[2], s]
 
-    def jacobian(self, p: FloatArray) -> FloatArray:
-        """Return ``J1``, shape ``(6, 6)``: ``(v, omega)`` per ``[x_pos, e, s]`` rates.
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """``J1``, row-major: ``(v, omega)`` per ``[x_pos, e, s]`` rates.
 
         Rows 0-2 are the position system's ``J1``; rows 3-5 are ``R J_r(e)`` in
         the ``e`` columns and ``w_d(s)`` in the ``s`` column.
         """
-        pos, e = self._split(p, "path coordinates p")
-        J0, J1, J2 = self.position.jacobian(np.array(pos)).tolist()
-        w_d, _, _, RJ = self._terms(e, pos[2])
+        s = p[5]
+        J = self.position._jacobian_flat([p[0], p[1], s])
+        w_d, _, _, RJ = self._terms(p[2:5], s)
         R0, R1, R2 = RJ
-        return np.array([
-            J0[0], J0[1], 0.0, 0.0, 0.0, J0[2],
-            J1[0], J1[1], 0.0, 0.0, 0.0, J1[2],
-            J2[0], J2[1], 0.0, 0.0, 0.0, J2[2],
+        return [
+            J[0], J[1], 0.0, 0.0, 0.0, J[2],
+            J[3], J[4], 0.0, 0.0, 0.0, J[5],
+            J[6], J[7], 0.0, 0.0, 0.0, J[8],
             0.0, 0.0, R0[0], R0[1], R0[2], w_d[0],
             0.0, 0.0, R1[0], R1[1], R1[2], w_d[1],
             0.0, 0.0, R2[0], R2[1], R2[2], w_d[2],
-        ]).reshape(6, 6)  # a flat list converts faster than a nested one
+        ]
 
-    def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
-        """Return ``J1dot @ pd``, shape ``(6,)``: ``(a_lin, alpha)`` in [m/s^2], [rad/s^2].
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """``J1dot @ pd``: ``(a_lin, alpha)`` in [m/s^2], [rad/s^2].
 
-        Args:
-            p: ``[x_pos, e, s]``, shape ``(6,)``, in [m], [rad] and ``s``'s unit.
-            pd: Their rates, shape ``(6,)``, per second.
+        ``p = [x_pos, e, s]`` in [m], [rad] and ``s``'s unit; ``pd`` their rates per second.
         """
-        pos, e = self._split(p, "path coordinates p")
-        pos_d, ed = self._split(pd, "path velocity pd")
-        sd = pos_d[2]
-        linear = self.position.drift(np.array(pos), np.array(pos_d)).tolist()
-        w_d, dw_d, R, RJ = self._terms(e, pos[2])
+        s, sd = p[5], pd[5]
+        linear = self.position._drift_floats([p[0], p[1], s], [pd[0], pd[1], sd])
+        w_d, dw_d, R, RJ = self._terms(p[2:5], s)
+        ed = pd[2:5]
         e0, e1, e2 = ed
         omega_e = [r[0] * e0 + r[1] * e1 + r[2] * e2 for r in RJ]  # R J_r(e) ed
         transport = cross([sd * w for w in w_d], omega_e)  # sd w_d x (R J_r ed)
-        j0, j1, j2 = right_jacobian_rate(e, ed)
+        j0, j1, j2 = right_jacobian_rate(p[2:5], ed)
         sd2 = sd * sd
-        return np.array(linear + [
+        return linear + [
             sd2 * dw_d[k] + transport[k] + (R[k][0] * j0 + R[k][1] * j1 + R[k][2] * j2)
             for k in range(3)
-        ])  # the last term is R (J_r' ed)
+        ]  # the last term is R (J_r' ed)

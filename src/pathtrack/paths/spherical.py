@@ -97,48 +97,40 @@ class SphericalCircle(CircleCoordinates):
         u = [rho * cb * math.cos(theta), rho * cb * math.sin(theta), rho * math.sin(beta)]
         return self.center + self.rotation @ np.array(u)
 
-    def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
-        """Return ``[rho, beta, s]`` ([m], [rad], [rad]) of ``y`` (shape ``(3,)``, [m])."""
-        u0, u1, u2 = self._to_local(as_floats(y, 3, "operational point y"))
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """``[rho, beta, s]`` ([m], [rad], [rad]) of the point ``y`` ([m])."""
+        u0, u1, u2 = self._to_local(y)
         planar = math.hypot(u0, u1)
         rho = math.hypot(planar, u2)
         self._check_distance(rho, "centre", s_hint)
         beta = math.atan2(u2, planar)
         self._check_elevation(beta, s_hint)
         s_raw = self.sigma * (math.atan2(u1, u0) - self.start_angle)
-        return np.array([rho, beta, nearest_branch(s_raw, s_hint, self.s_range)])
+        return [rho, beta, nearest_branch(s_raw, s_hint, self.s_range)]
 
     def _directions(self, beta: float, s: float) -> tuple[float, float, float, float]:
         theta = self._theta(s)
         return math.cos(beta), math.sin(beta), math.cos(theta), math.sin(theta)
 
-    def jacobian(self, p: FloatArray) -> FloatArray:
-        """Return ``J1 = dy/d[rho, beta, s]``, shape ``(3, 3)``; columns [-], [m/rad], [m/rad]."""
-        rho, beta, s = as_floats(p, 3, "path coordinates p")
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """``J1 = dy/d[rho, beta, s]``, row-major; columns [-], [m/rad], [m/rad]."""
+        rho, beta, s = p
         cb, sb, ct, st = self._directions(beta, s)
         sr = self.sigma * rho
-        local = np.array(
-            [
-                [cb * ct, -rho * sb * ct, -sr * cb * st],
-                [cb * st, -rho * sb * st, sr * cb * ct],
-                [sb, rho * cb, 0.0],
-            ]
-        )
-        return self.rotation @ local
+        columns = ((cb * ct, cb * st, sb), (-rho * sb * ct, -rho * sb * st, rho * cb),
+                   (-sr * cb * st, sr * cb * ct, 0.0))
+        rotated = [self._rotate(*column) for column in columns]  # R times each column
+        return [rotated[j][i] for i in range(3) for j in range(3)]
 
-    def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
-        """Return ``J1dot @ pd``, shape ``(3,)``, in [m/s^2].
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """``J1dot @ pd`` in [m/s^2], ``p = [rho, beta, s]``, ``pd = [rhod, betad, sd]``.
 
         With ``a(beta, theta)`` the unit direction and ``thetad = sigma sd``:
         ``2 rhod (a_beta betad + a_theta thetad) + rho (a_bb betad^2
         + 2 a_bt betad thetad + a_tt thetad^2)``, rotated by ``R``.
-
-        Args:
-            p: ``[rho, beta, s]``, shape ``(3,)``, in [m], [rad], [rad].
-            pd: ``[rhod, betad, sd]``, shape ``(3,)``, in [m/s], [rad/s], [rad/s].
         """
-        rho, beta, s = as_floats(p, 3, "path coordinates p")
-        rhod, betad, sd = as_floats(pd, 3, "path velocity pd")
+        rho, beta, s = p
+        rhod, betad, sd = pd
         cb, sb, ct, st = self._directions(beta, s)
         thd = self.sigma * sd
         a_b = (-sb * ct, -sb * st, cb)
@@ -152,4 +144,4 @@ class SphericalCircle(CircleCoordinates):
             + rho * (a_bb[k] * bb + a_bt[k] * bt + a_tt[k] * tt)
             for k in range(3)
         ]
-        return self.rotation @ np.array(local)
+        return self._rotate(*local)

@@ -9,7 +9,7 @@ from pathtrack.robot.loading import (
     robot_names,
     shipped_robots_dir,
 )
-from pathtrack.robot.model import RobotModel, ToolKinematics
+from pathtrack.robot.model import RobotModel, ToolDynamics, ToolKinematics
 from pathtrack.robot.spaces import OperationalSpace, difference, integrate, wrap_angle
 
 __all__ = [
@@ -17,6 +17,7 @@ __all__ = [
     "OperationalSpace",
     "RobotEntry",
     "RobotModel",
+    "ToolDynamics",
     "ToolKinematics",
     "difference",
     "example_robot_data_dir",

@@ -46,6 +46,22 @@ class ToolKinematics(NamedTuple):
     rotation: FloatArray
 
 
+class ToolDynamics(NamedTuple):
+    """The tool kinematics and the joint-space dynamics at one state (immutable).
+
+    Attributes:
+        y, jacobian, drift: As in :class:`ToolKinematics`.
+        M: Joint-space inertia, shape ``(nv, nv)``, in [kg m^2].
+        b: ``h(q, v) + Gamma v + g(q)`` of eq (6), shape ``(nv,)``, in [N m].
+    """
+
+    y: FloatArray
+    jacobian: FloatArray
+    drift: FloatArray
+    M: FloatArray
+    b: FloatArray
+
+
 class RobotModel:
     """A robot arm: Pinocchio model and data, tool frame, torque limits, friction.
 
@@ -255,6 +271,28 @@ class RobotModel:
         # positional: cheaper than keywords; y, jacobian, drift, rotation
         return ToolKinematics(_operational_point(placement, space), J6[rows], acc[rows],
                               placement.rotation)
+
+    def tool_dynamics(self, q: FloatArray, v: FloatArray, space: OperationalSpace) -> ToolDynamics:
+        """Return :meth:`tool_kinematics`, :meth:`mass_matrix` and :meth:`bias` from one pass.
+
+        Pinocchio's ``computeAllTerms`` runs the kinematics, ``crba`` and the
+        nonlinear effects together (the path dynamics' entry; about 2 us cheaper
+        than the three calls).
+
+        Args:
+            q: Configuration, shape ``(nq,)``.
+            v: Joint velocity, shape ``(nv,)``, in [rad/s].
+            space: The operational space of ``y``, ``J2`` and the drift.
+        """
+        model, data, fid = self.model, self.data, self.tool_frame_id
+        pin.computeAllTerms(model, data, q, v)  # kinematics at zero joint acceleration
+        placement = pin.updateFramePlacement(model, data, fid)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        b = data.nle + self.friction @ v if self._has_friction else data.nle.copy()
+        rows = _ROWS[space]
+        return ToolDynamics(_operational_point(placement, space), J6[rows], acc[rows],
+                            data.M.copy(), b)
 
     def operational_point(self, q: FloatArray, space: OperationalSpace) -> FloatArray:
         """Return the tool's operational point ``y(q)``, shape ``(space.point_size,)``."""

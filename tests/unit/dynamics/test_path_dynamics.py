@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pathtrack import KinematicsError, ModelError, PolarCircle, load_robot
+from pathtrack import KinematicsError, ModelError, PolarCircle, ShapeError, load_robot
 from pathtrack.dynamics import PathDynamics
 from tests._finite_diff import assert_close
 from tests.unit.dynamics.systems import SYSTEMS, build_system
@@ -80,6 +80,29 @@ def test_singular_arm_raises_a_clear_error():
     dynamics = PathDynamics(robot, PolarCircle([0.3, 0.0], 0.3))
     with pytest.raises(KinematicsError, match=r"singular at s = .*kinematic singularity"):
         dynamics.state(np.array([0.0, 0.0]), np.zeros(2), s_hint=0.0)  # stretched out
+
+
+def test_condition_limit_is_the_frobenius_condition_number():
+    """cond_max bounds ||J||_F ||J^-1||_F; the error reports that number."""
+    robot = load_robot("planar2")
+    coords = PolarCircle([0.4, 0.0], 0.1)
+    q = np.array([-0.4, 1.2])
+    J = PathDynamics(robot, coords).state(q, np.zeros(2), s_hint=None).J
+    cond = np.linalg.cond(J, "fro")
+    assert PathDynamics(robot, coords, cond_max=cond * (1 + 1e-9)).state(q, np.zeros(2), None)
+    with pytest.raises(KinematicsError, match=rf"condition number {cond:.3g} > "):
+        PathDynamics(robot, coords, cond_max=cond * (1 - 1e-9)).state(q, np.zeros(2), None)
+
+
+@pytest.mark.parametrize("bad", ["q", "v"])
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+def test_non_finite_state_is_rejected_by_name(bad, value):
+    robot = load_robot("planar2")
+    dynamics = PathDynamics(robot, PolarCircle([0.4, 0.0], 0.1))
+    q, v = np.array([-0.4, 1.2]), np.array([0.1, -0.2])
+    (q if bad == "q" else v)[1] = value
+    with pytest.raises(ShapeError, match=r"joint state must be finite, got q = .* v = "):
+        dynamics.state(q, v, s_hint=0.0)
 
 
 def test_non_square_arm_is_rejected_with_the_fix():

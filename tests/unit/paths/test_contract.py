@@ -80,3 +80,20 @@ def test_s_is_continuous_along_the_whole_path(case):
         recovered.append(p[-1])
         s_hint = p[-1]
     np.testing.assert_allclose(recovered, s_values, rtol=0, atol=1e-9)
+
+
+@given(seed=seeds)
+def test_frame_and_float_kernels_agree_with_the_public_methods(case, seed):
+    """frame() is to_path() + jacobian(); the package's hot path uses the float kernels."""
+    coords, x_noise = case
+    rng = np.random.default_rng(seed)
+    p = random_p(coords, rng, x_noise)
+    y = coords.to_operational(p)
+    hint = p[-1] + 1e-3 * coords.length
+    p_frame, J1 = coords.frame(y, hint)
+    assert np.array_equal(p_frame, coords.to_path(y, hint))
+    assert np.array_equal(J1, coords.jacobian(p_frame))
+    pd = rng.normal(size=coords.dim)
+    drift = coords._drift_floats(p_frame.tolist(), pd.tolist())
+    assert np.array_equal(np.array(drift), coords.drift(p_frame, pd))
+    assert np.array_equal(np.array(coords._jacobian_flat(p_frame.tolist())), J1.ravel())

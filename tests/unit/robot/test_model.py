@@ -67,6 +67,10 @@ def test_tool_drift_matches_finite_differences(name, space, seed):
     kin = robot.tool_kinematics(q, v, space)
     assert_close(kin.drift, numeric, rtol=1e-5, atol=1e-7, what=f"{name} J2dot v ({space.value})")
     assert_close(robot.tool_drift(q, v, space), kin.drift, rtol=0, atol=1e-13, what="tool_drift")
+    fused = robot.tool_dynamics(q, v, space)  # one computeAllTerms pass
+    assert_close(fused.y, kin.y, rtol=0, atol=1e-14, what="tool_dynamics y")
+    assert_close(fused.jacobian, kin.jacobian, rtol=0, atol=1e-13, what="tool_dynamics J2")
+    assert_close(fused.drift, kin.drift, rtol=0, atol=1e-12, what="tool_dynamics drift")
 
 
 @pytest.mark.parametrize("name", ["planar2", "planar3", "ur5", "panda"])
@@ -92,6 +96,13 @@ def test_mass_matrix_and_bias_match_independent_rnea(name, seed):
     assert_close(with_friction.mass_matrix(q), M_ref, rtol=1e-10, atol=1e-12, what="M")
     assert_close(with_friction.bias(q, v), b_ref, rtol=1e-10, atol=1e-12, what="b")
     assert_close(with_friction.gravity(q), g, rtol=1e-10, atol=1e-12, what="g")
+    fused = with_friction.tool_dynamics(q, v, OperationalSpace.POSITION if robot.nv > 3
+                                        else OperationalSpace.PLANAR)
+    assert_close(fused.M, M_ref, rtol=1e-10, atol=1e-12, what="tool_dynamics M (both triangles)")
+    assert_close(fused.b, b_ref, rtol=1e-10, atol=1e-12, what="tool_dynamics b")
+    kept = fused.M.copy()
+    with_friction.tool_dynamics(robot.random_configuration(rng), v, OperationalSpace.PLANAR)
+    assert np.array_equal(fused.M, kept), "tool_dynamics M must not alias pin.Data"
     a = rng.normal(size=robot.nv)
     tau = with_friction.inverse_dynamics(q, v, a)
     assert_close(tau, M_ref @ a + b_ref, rtol=1e-9, atol=1e-10, what="inverse dynamics")
