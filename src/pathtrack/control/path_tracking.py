@@ -102,8 +102,17 @@ class PathTrackingController(Controller):
         self._Kv = gain_matrix(gains.kv, dim, "kv")
         self._Ki = gain_matrix(gains.ki, dim, "ki")
         self._use_integral = bool(np.any(self._Ki))
+        # Diagonal gains (the usual case: scalars) are applied on Python floats.
+        gains_diagonal = all(np.array_equal(K, np.diag(np.diag(K)))
+                             for K in (self._Kp, self._Kv, self._Ki))
+        self._gain_diagonals = (
+            list(zip(np.diag(self._Kp).tolist(), np.diag(self._Kv).tolist(),
+                     np.diag(self._Ki).tolist(), strict=True))
+            if gains_diagonal else None
+        )
         self._ks = float(gains.ks)
         self._x_desired = np.asarray(dynamics.coords.x_desired, dtype=float)
+        self._x_desired_list = self._x_desired.tolist()
         self._s0, self._sf = dynamics.coords.s_range
         self._s_range = (self._s0, self._sf)
         self._tau_min = dynamics.robot.tau_min
@@ -113,7 +122,7 @@ class PathTrackingController(Controller):
         self._tau_max_list = self._tau_max.tolist()
         self._inv_limit_list = self._inv_limit.tolist()
         self._s_hint: float | None = None
-        self._integral = np.zeros(dim)
+        self._integral = [0.0] * dim  # int (x_d - x) dt
         self._ctrl_margin = 1.0 - controllable_margin
         self._s_brake = final_braking_start(profile)
         self._lookup = ProfileLookup(profile)
@@ -125,7 +134,7 @@ class PathTrackingController(Controller):
 
     def reset(self, state: PlantState) -> None:
         """Forget the integral term and locate the arm on the path."""
-        self._integral = np.zeros_like(self._integral)
+        self._integral = [0.0] * len(self._integral)
         self._s_hint = None
         y = self.dynamics.robot.operational_point(state.q, self.dynamics.space)
         self._s_hint = float(self.dynamics.coords.to_path(y, None)[-1])
@@ -140,16 +149,25 @@ class PathTrackingController(Controller):
     def compute(self, state: PlantState) -> ControlOutput:
         """Return the joint torque for the measured state (steps 1-5 of the module doc)."""
         ps = self.dynamics.state(state.q, state.v, self._s_hint)
-        s, sd = float(ps.p[-1]), float(ps.pd[-1])
+        p, pd = ps.p.tolist(), ps.pd.tolist()
+        s, sd = p[-1], pd[-1]
         self._s_hint = s
         lam = self.progress(s)
         if reached_end(s, sd, self._s_range, self.dt):
             return ControlOutput(tau=np.zeros_like(ps.b), status=ControlStatus.FINISHED,
                                  progress=lam, diagnostics={})
-        error = self._x_desired - ps.p[:-1]
-        xdd_c = self._Kp @ error - self._Kv @ ps.pd[:-1]
-        if self._use_integral:
-            xdd_c = xdd_c + self._Ki @ self._integral
+        # Eq (20) (zip stops at the m - 1 normal components)
+        error = [x_d - x for x_d, x in zip(self._x_desired_list, p, strict=False)]
+        if self._gain_diagonals is not None:
+            xdd_c = np.array([
+                kp * e - kv * xd + ki * integral
+                for (kp, kv, ki), e, xd, integral
+                in zip(self._gain_diagonals, error, pd, self._integral, strict=False)
+            ])
+        else:
+            xdd_c = self._Kp @ np.array(error) - self._Kv @ ps.pd[:-1]
+            if self._use_integral:
+                xdd_c = xdd_c + self._Ki @ np.array(self._integral)
         M_x, m_s = ps.M_tilde[:, :-1], ps.M_tilde[:, -1]
         lower, upper = ps.tau_lower, ps.tau_upper
         # Eq (22) on Python floats: r = M~x xdd, then tau = r + m~s sdd + b~ below.
@@ -159,10 +177,11 @@ class PathTrackingController(Controller):
         status = ControlStatus.OK
         qp_time = 0.0
         if lo <= hi:
-            if self._use_integral and max(map(abs, error.tolist())) <= self.integral_band:
+            if self._use_integral and max(map(abs, error)) <= self.integral_band:
                 # Conditional integration (anti-windup): only near the path and only
                 # while xdd_c is realised, so a large initial error does not wind it up.
-                self._integral += error * self.dt
+                dt = self.dt
+                self._integral = [i + e * dt for i, e in zip(self._integral, error, strict=True)]
         else:
             status = ControlStatus.PROJECTED
             reachable = reachable_set(M_x, m_s, lower, upper)

@@ -176,12 +176,15 @@ class PoseCoordinates(KernelCoordinates):
         """Compute and store the terms of :meth:`_terms` at the orientation ``R`` (the
         caller sets the key)."""
         RJ = R @ pin.Jexp3(e_array)
-        self._cache = (w_d.tolist(), dw_d.tolist(), R.tolist(), RJ.tolist())
+        w_list, dw_list = w_d.tolist(), dw_d.tolist()
+        turning = any(w_list) or any(dw_list)  # False while R_d(s) is constant here
+        self._cache = (w_list, dw_list, R.tolist(), RJ.tolist(), turning)
         return self._cache
 
     def _terms(self, e: list[float], s: float) -> tuple:
-        """Return ``(w_d, dw_d, R, R J_r(e))`` at ``(e, s)`` as Python lists (matrices by
-        rows), reusing the last call's."""
+        """Return ``(w_d, dw_d, R, R J_r(e), turning)`` at ``(e, s)``: Python lists
+        (matrices by rows) and whether ``w_d`` or ``dw_d`` is non-zero; the last
+        call's if ``(e, s)`` is the same."""
         key = (e[0], e[1], e[2], s)
         if key != self._cache_key:
             R_d, w_d, dw_d = self.orientation.evaluate(s)
@@ -245,7 +248,7 @@ class PoseCoordinates(KernelCoordinates):
         """
         s = p[5]
         J = self.position._jacobian_flat([p[0], p[1], s])
-        w_d, _, _, RJ = self._terms(p[2:5], s)
+        w_d, _, _, RJ, _ = self._terms(p[2:5], s)
         R0, R1, R2 = RJ
         return [
             J[0], J[1], 0.0, 0.0, 0.0, J[2],
@@ -263,14 +266,14 @@ class PoseCoordinates(KernelCoordinates):
         """
         s, sd = p[5], pd[5]
         linear = self.position._drift_floats([p[0], p[1], s], [pd[0], pd[1], sd])
-        w_d, dw_d, R, RJ = self._terms(p[2:5], s)
-        ed = pd[2:5]
-        e0, e1, e2 = ed
-        omega_e = [r[0] * e0 + r[1] * e1 + r[2] * e2 for r in RJ]  # R J_r(e) ed
-        transport = cross([sd * w for w in w_d], omega_e)  # sd w_d x (R J_r ed)
-        j0, j1, j2 = right_jacobian_rate(p[2:5], ed)
-        sd2 = sd * sd
-        return linear + [
-            sd2 * dw_d[k] + transport[k] + (R[k][0] * j0 + R[k][1] * j1 + R[k][2] * j2)
-            for k in range(3)
-        ]  # the last term is R (J_r' ed)
+        w_d, dw_d, R, RJ, turning = self._terms(p[2:5], s)
+        e, ed = p[2:5], pd[2:5]
+        j0, j1, j2 = right_jacobian_rate(e, ed)
+        alpha = [r[0] * j0 + r[1] * j1 + r[2] * j2 for r in R]  # R (J_r' ed)
+        if turning:
+            e0, e1, e2 = ed
+            omega_e = [r[0] * e0 + r[1] * e1 + r[2] * e2 for r in RJ]  # R J_r(e) ed
+            transport = cross([sd * w for w in w_d], omega_e)  # sd w_d x (R J_r ed)
+            sd2 = sd * sd
+            alpha = [alpha[k] + sd2 * dw_d[k] + transport[k] for k in range(3)]
+        return linear + alpha

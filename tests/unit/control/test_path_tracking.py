@@ -10,6 +10,7 @@ import pytest
 from pathtrack import SolverError, runs
 from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import ControlStatus, PlantState
+from pathtrack.control.gains import TrackingGains
 from pathtrack.control.path_tracking import (
     PathTrackingController,
     final_braking_start,
@@ -115,3 +116,36 @@ def test_final_braking_never_stops_short_of_the_end(paper):
     # constant deceleration at sdd from (s, slow) stops at or beyond sf
     assert s + slow**2 / (2 * -sdd) >= lookup.sf - 1e-12
     assert sdd > lookup.sdd(s)  # gentler than the nominal's full deceleration
+
+
+@pytest.mark.parametrize("coupled", [False, True], ids=["diagonal", "coupled"])
+def test_gain_matrices_act_as_matrices_in_eq_20(coupled):
+    """planar3 (two normal components): x accelerates by Kp (x_d - x) - Kv xd exactly,
+    with diagonal gains (applied on floats) and with coupled matrices."""
+    experiment = load_experiment("planar3")
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=300)).plan(experiment.q_start)
+    if coupled:
+        Kp, Kv = np.array([[1e4, 3e3], [3e3, 2e4]]), np.array([[200.0, 60.0], [60.0, 300.0]])
+    else:
+        Kp, Kv = np.diag([1e4, 2e4]), np.diag([200.0, 300.0])
+    gains = TrackingGains(kp=Kp, kv=Kv, ki=0.0)
+    controller = PathTrackingController(dynamics, plan.profile, gains)
+    robot = dynamics.robot
+    rng = np.random.default_rng(1)
+    checked = 0
+    for k in range(0, 300, 15):
+        q = robot.integrate(plan.joint_path.q[k], rng.normal(scale=1e-4, size=3))
+        v = plan.joint_path.dq[k] * 0.3 * np.sqrt(plan.profile.x[k]) + rng.normal(scale=1e-3,
+                                                                                size=3)
+        state = PlantState(t=0.0, q=q, v=v)
+        controller.reset(state)
+        out = controller.compute(state)
+        if out.status not in (ControlStatus.OK, ControlStatus.SATURATED):
+            continue
+        ps = dynamics.state(q, v, None)
+        expected = Kp @ (dynamics.coords.x_desired - ps.x) - Kv @ ps.xd
+        pdd = ps.J @ robot.forward_dynamics(q, v, out.tau) + ps.Jdot_v
+        np.testing.assert_allclose(pdd[:-1], expected, rtol=1e-7, atol=1e-6)
+        checked += 1
+    assert checked >= 8
