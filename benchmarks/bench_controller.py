@@ -12,6 +12,11 @@ replayed through a fresh controller, once per installed QP solver, timing
 The controller is timed alone in one pass over the recorded states, the path
 dynamics alone in a second pass over the same states.
 
+Timings on a shared machine move with its other tenants, by tens of per cent
+from one second to the next. Every row gives the median over all repeats and,
+as ``best``, the median of the fastest repeat (``timeit``'s rule: the fastest
+run is the least disturbed one).
+
 It also times the plant alone (``Plant.advance`` per control period) and a
 whole closed-loop run (real-time factor = simulated time / wall time).
 
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 
 import numpy as np
@@ -60,7 +66,7 @@ def _percentiles(values: list[float]) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--json", default=None)
-    parser.add_argument("--repeats", type=int, default=3, help="replays per solver")
+    parser.add_argument("--repeats", type=int, default=5, help="replays per solver")
     args = parser.parse_args(argv)
     rows, sims = [], []
     for name in CASES:
@@ -83,13 +89,14 @@ def main(argv: list[str] | None = None) -> int:
                   for k in range(len(rollout.t))]
         for solver in SOLVERS:
             dyn_t, step_t, qp_t = [], [], []
+            best_step = math.inf  # the fastest repeat's median step (see the module doc)
             projected = 0
             for _ in range(args.repeats):
                 # Pass 1: the controller alone, exactly as in the closed loop.
                 controller = PathTrackingController(dynamics, plan.profile, spec.gains,
                                                     dt=spec.dt, solver=solver)
                 controller.reset(states[0])
-                hints = []
+                hints, repeat_t = [], []
                 for state in states:
                     t0 = time.perf_counter()
                     out = controller.compute(state)
@@ -98,10 +105,12 @@ def main(argv: list[str] | None = None) -> int:
                         break
                     hints.append(controller._s_hint)
                     qp = float(out.diagnostics.get("qp_time", 0.0))
-                    step_t.append(t1 - t0)
+                    repeat_t.append(t1 - t0)
                     if out.status in (ControlStatus.PROJECTED, ControlStatus.FALLBACK):
                         projected += 1
                         qp_t.append(qp)
+                step_t += repeat_t
+                best_step = min(best_step, _percentiles(repeat_t)[0])
                 # Pass 2: its first stage, the path dynamics, on the same states.
                 hint = None
                 for state, next_hint in zip(states, hints, strict=False):
@@ -110,19 +119,22 @@ def main(argv: list[str] | None = None) -> int:
                     dyn_t.append(time.perf_counter() - t0)
                     hint = next_hint
             row = {"case": name, "robot": experiment.robot.name, "solver": solver,
-                   "steps": len(step_t), "projected_steps": projected}
+                   "steps": len(step_t), "projected_steps": projected,
+                   "step_best_repeat_median_us": best_step}
             for key, values in (("step", step_t), ("dynamics", dyn_t), ("qp", qp_t)):
                 median, p99 = _percentiles(values)
                 row[f"{key}_median_us"], row[f"{key}_p99_us"] = median, p99
             # The QP runs on the projected steps only: the median step has none.
             row["rest_median_us"] = row["step_median_us"] - row["dynamics_median_us"]
             rows.append(row)
-    print("controller step (us; qp over the projected steps only)")
-    print(f"{'case':<8} {'solver':<9} {'steps':>6} {'proj':>5} {'step med':>9} {'step p99':>9} "
-          f"{'dyn med':>8} {'qp med':>8} {'qp p99':>8} {'rest med':>9}")
+    print("controller step (us; medians over all repeats, 'best' = the fastest repeat's "
+          "median; qp over the projected steps only)")
+    print(f"{'case':<8} {'solver':<9} {'steps':>6} {'proj':>5} {'step med':>9} {'best':>7} "
+          f"{'step p99':>9} {'dyn med':>8} {'qp med':>8} {'qp p99':>8} {'rest med':>9}")
     for r in rows:
         print(f"{r['case']:<8} {r['solver']:<9} {r['steps']:>6} {r['projected_steps']:>5} "
-              f"{r['step_median_us']:>9.1f} {r['step_p99_us']:>9.1f} "
+              f"{r['step_median_us']:>9.1f} {r['step_best_repeat_median_us']:>7.1f} "
+              f"{r['step_p99_us']:>9.1f} "
               f"{r['dynamics_median_us']:>8.1f} {r['qp_median_us']:>8.1f} {r['qp_p99_us']:>8.1f} "
               f"{r['rest_median_us']:>9.1f}")
     print("\nsimulator (closed loop with the proposed controller, daqp)")

@@ -172,7 +172,7 @@ class PathTrackingController(Controller):
         lower, upper = ps.tau_lower, ps.tau_upper
         # Eq (22) on Python floats: r = M~x xdd, then tau = r + m~s sdd + b~ below.
         sigmas, lower_l, upper_l = m_s.tolist(), lower.tolist(), upper.tolist()
-        r = (M_x @ xdd_c).tolist()
+        r = M_x.dot(xdd_c).tolist()
         lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
         status = ControlStatus.OK
         qp_time = 0.0
@@ -191,7 +191,7 @@ class PathTrackingController(Controller):
                 xdd_a = pull_inside(xdd_c, reachable)
                 status = ControlStatus.FALLBACK
             qp_time = self.projector.last_solve_time
-            r = (M_x @ xdd_a).tolist()
+            r = M_x.dot(xdd_a).tolist()
             lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
             if lo > hi:  # the projection sits on a vertex: lo and hi agree to round-off
                 lo = hi = 0.5 * (lo + hi)

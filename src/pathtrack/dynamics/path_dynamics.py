@@ -156,17 +156,21 @@ class PathDynamics:
                 f"v = {np.asarray(v).tolist()}"
             )
         kin = robot.tool_dynamics(q, v, self.space)
-        p, J1 = coords.frame(kin.y, s_hint)
-        J1_inv = inv(J1)
-        J = J1_inv @ kin.jacobian  # (m, nv)
+        # The coordinates' float kernels (PathCoordinates.frame and drift without their
+        # input checks): y, p and pd come from the finite state checked above.
+        p_list = coords._path_floats(kin.y.tolist(), s_hint)
+        m = len(p_list)
+        p = np.array(p_list)
+        J1_inv = inv(np.array(coords._jacobian_flat(p_list)).reshape(m, m))
+        # ndarray.dot: the same product as @, with less per-call overhead at this size
+        J = J1_inv.dot(kin.jacobian)  # (m, nv)
         H = self._inverse(J, p)
-        pd = J @ v
-        # the coordinates' float kernel: p and pd are already checked and finite
-        drift = coords._drift_floats(p.tolist(), pd.tolist())
-        Jdot_v = J1_inv @ (kin.drift - np.array(drift))
+        pd = J.dot(v)
+        drift = coords._drift_floats(p_list, pd.tolist())
+        Jdot_v = J1_inv.dot(kin.drift - np.array(drift))
         M, b = kin.M, kin.b
-        M_tilde = M @ H
-        b_tilde = b - M_tilde @ Jdot_v
+        M_tilde = M.dot(H)
+        b_tilde = b - M_tilde.dot(Jdot_v)
         # positional: cheaper than keywords; the order of PathState's fields
         return PathState(p, pd, J, H, Jdot_v, M, b, M_tilde, b_tilde,
                          robot.tau_min - b_tilde, robot.tau_max - b_tilde)
@@ -204,7 +208,7 @@ class PathDynamics:
         # Frobenius condition number ||J||_F ||H||_F (>= the 2-norm one): two dot
         # products, cheap, and enough to spot a singularity (NaN if J is singular)
         J_flat, H_flat = J.ravel(), H.ravel()
-        cond = math.sqrt(float(J_flat @ J_flat) * float(H_flat @ H_flat))
+        cond = math.sqrt(float(J_flat.dot(J_flat)) * float(H_flat.dot(H_flat)))
         if not cond <= self.cond_max:
             raise KinematicsError(
                 f"the path Jacobian J = J1^-1 J2 is singular at s = {p[-1]:.6g} "

@@ -175,7 +175,7 @@ class PoseCoordinates(KernelCoordinates):
                    dw_d: FloatArray) -> tuple:
         """Compute and store the terms of :meth:`_terms` at the orientation ``R`` (the
         caller sets the key)."""
-        RJ = R @ pin.Jexp3(e_array)
+        RJ = R.dot(pin.Jexp3(e_array))
         w_list, dw_list = w_d.tolist(), dw_d.tolist()
         turning = any(w_list) or any(dw_list)  # False while R_d(s) is constant here
         self._cache = (w_list, dw_list, R.tolist(), RJ.tolist(), turning)
@@ -232,7 +232,7 @@ class PoseCoordinates(KernelCoordinates):
         R = pin.Quaternion(qw / norm, qx / norm, qy / norm, qz / norm).matrix()  # (w, x, y, z)
         x0, x1, s = self.position._path_floats(y[:3], s_hint)
         R_d, w_d, dw_d = self.orientation.evaluate(s)
-        e_array = pin.log3(R_d.T @ R)
+        e_array = pin.log3(R_d.T.dot(R))
         e = e_array.tolist()
         self._check_angle(e, s)
         self._cache_key = None  # in case of an exception below
