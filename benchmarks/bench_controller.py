@@ -20,7 +20,8 @@ run is the least disturbed one).
 It also times the plant alone (``Plant.advance`` per control period) and a
 whole closed-loop run (real-time factor = simulated time / wall time).
 
-Run: ``python benchmarks/bench_controller.py [--json OUT] [--repeats K]``.
+Run: ``python benchmarks/bench_controller.py [--json OUT] [--repeats K] [--cases ...]
+[--solvers ...]``.
 """
 
 from __future__ import annotations
@@ -67,9 +68,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--json", default=None)
     parser.add_argument("--repeats", type=int, default=5, help="replays per solver")
+    parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
+    parser.add_argument("--solvers", nargs="+", default=SOLVERS, choices=SOLVERS)
     args = parser.parse_args(argv)
     rows, sims = [], []
-    for name in CASES:
+    for name in args.cases:
         experiment, dynamics, plan, spec = _setup(name)
         start = time.perf_counter()
         result = runs.run(spec, dynamics, plan)
@@ -87,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
                      "plant_advance_median_us": _percentiles(advance)[0]})
         states = [PlantState(t=float(rollout.t[k]), q=rollout.q[k], v=rollout.v[k])
                   for k in range(len(rollout.t))]
-        for solver in SOLVERS:
+        for solver in args.solvers:
             dyn_t, step_t, qp_t = [], [], []
             best_step = math.inf  # the fastest repeat's median step (see the module doc)
             projected = 0

@@ -47,6 +47,9 @@ def main(argv: list[str] | None = None) -> int:
             "y, J2, J2dot v together": (
                 lambda r=robot, q=q, v=v, s=space: r.tool_kinematics(q, v, s)
             ),
+            "y, J2, J2dot v, M, b in one pass": (
+                lambda r=robot, q=q, v=v, s=space: r.tool_dynamics(q, v, s)
+            ),
         }
         if name == "planar2":
             dynamics = PathDynamics(robot, PolarCircle([0.4, 0.0], 0.1))

@@ -276,8 +276,9 @@ class RobotModel:
         """Return :meth:`tool_kinematics`, :meth:`mass_matrix` and :meth:`bias` from one pass.
 
         Pinocchio's ``computeAllTerms`` runs the kinematics, ``crba`` and the
-        nonlinear effects together (the path dynamics' entry; about 2 us cheaper
-        than the three calls).
+        nonlinear effects together: the path dynamics' entry. It costs about
+        what the three calls cost (it also computes terms nobody reads, such as
+        the energies); inside ``PathDynamics.state`` it measured 0.4-1 us less.
 
         Args:
             q: Configuration, shape ``(nq,)``.
