@@ -1,0 +1,130 @@
+"""Instructions per controller step, counted by valgrind's callgrind (noise-free figures).
+
+Wall-clock timings on a shared machine move by tens of per cent with the other
+tenants; an instruction count does not. For each case a closed-loop run of
+the proposed controller is recorded natively, then replayed through a fresh
+controller under ``valgrind --tool=callgrind`` twice: with no step and with
+every step. The difference over the number of steps is the cost of one
+``PathTrackingController.compute`` (path dynamics, eq 20, the QP on the steps
+that need it, eq 23, eq 16), start-up and imports excluded.
+
+Instructions are not seconds (a numpy call's overhead is many cheap
+instructions; a cache miss is one), but two versions of the code compare
+exactly: run this script on each (``PYTHONPATH=.../src``) and take the ratio.
+
+Run: ``python benchmarks/bench_instructions.py [--cases paper ur5] [--json OUT]``
+(about 90 s a case; needs ``valgrind`` on the PATH).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+CASES = ("paper", "planar3", "ur5")
+
+
+def _spec(name: str):
+    from pathtrack import runs
+    from pathtrack.experiment import load_experiment
+
+    if name == "paper":
+        return runs.paper_runs(controllers=(runs.ControllerKind.PROPOSED,))[0]  # friction
+    experiment = load_experiment(name)
+    return runs.specs_from_tables(experiment.tables, experiment.robot.nv)[0]
+
+
+def _record(name: str, folder: str) -> None:
+    """Plan and run the case natively; save the profile and the measured states."""
+    from pathtrack import runs
+    from pathtrack.dynamics import PathDynamics
+    from pathtrack.experiment import load_experiment
+    from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+
+    experiment = load_experiment(name)
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=1000)).plan(experiment.q_start)
+    rollout = runs.run(_spec(name), dynamics, plan).rollout
+    plan.profile.save(os.path.join(folder, f"{name}_profile.npz"))
+    np.savez(os.path.join(folder, f"{name}_states.npz"), q=rollout.q, v=rollout.v)
+
+
+def _replay(name: str, folder: str, steps: int) -> None:
+    """Run ``steps`` controller steps on the recorded states (under valgrind)."""
+    from pathtrack.control.base import ControlStatus, PlantState
+    from pathtrack.control.path_tracking import PathTrackingController
+    from pathtrack.dynamics import PathDynamics
+    from pathtrack.experiment import load_experiment
+    from pathtrack.planning.profile import PathProfile
+
+    experiment = load_experiment(name)
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    profile = PathProfile.load(os.path.join(folder, f"{name}_profile.npz"))
+    data = np.load(os.path.join(folder, f"{name}_states.npz"))
+    states = [PlantState(t=0.0, q=q, v=v) for q, v in zip(data["q"], data["v"], strict=True)]
+    spec = _spec(name)
+    controller = PathTrackingController(dynamics, profile, spec.gains, dt=spec.dt)
+    controller.reset(states[0])
+    done = 0
+    for state in states[:steps]:
+        if controller.compute(state).status is ControlStatus.FINISHED:
+            break
+        done += 1
+    print(f"steps {done}")
+
+
+def _count(name: str, folder: str, steps: int) -> tuple[int, int]:
+    """Return (instructions, steps run) of one replay under callgrind."""
+    out = os.path.join(folder, f"callgrind.{name}.{steps}")
+    command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable,
+               __file__, "--replay", name, "--folder", folder, "--steps", str(steps)]
+    result = subprocess.run(command, capture_output=True, text=True, check=True)
+    collected = re.search(r"Collected : (\d+)", result.stderr)
+    done = re.search(r"steps (\d+)", result.stdout)
+    if collected is None or done is None:
+        raise RuntimeError(f"callgrind printed no count for {name}:\n{result.stderr[-2000:]}")
+    return int(collected.group(1)), int(done.group(1))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--cases", nargs="+", default=["paper", "ur5"], choices=CASES)
+    parser.add_argument("--json", default=None)
+    parser.add_argument("--replay", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--folder", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--steps", type=int, default=0, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.replay:
+        _replay(args.replay, args.folder, args.steps)
+        return 0
+    if shutil.which("valgrind") is None:
+        print("valgrind is not on the PATH (Debian: apt-get install valgrind)", file=sys.stderr)
+        return 2
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        for name in args.cases:
+            print(f"{name}: recording, then two replays under callgrind ...", flush=True)
+            _record(name, folder)
+            base, _ = _count(name, folder, 0)
+            total, steps = _count(name, folder, 10**9)
+            rows.append({"case": name, "steps": steps,
+                         "instructions_per_step": (total - base) / steps})
+    print(f"{'case':<8} {'steps':>6} {'instructions/step':>18}")
+    for row in rows:
+        print(f"{row['case']:<8} {row['steps']:>6} {row['instructions_per_step']:>18,.0f}")
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump(rows, handle, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
