@@ -126,10 +126,15 @@ def _run_all(specs: Sequence[Any], dynamics: Any, plan: Any, quiet: bool,
         label = f"[{k}/{len(specs)}] {spec.case} {spec.controller.value} Kp={spec.gains.kp:g}"
 
         shown = [-1]
+        # a live counter on a terminal; one line per run in a log or a pipe
+        live = not quiet and sys.stderr.isatty()
+        if not quiet and not live:
+            print(label, end="", file=sys.stderr, flush=True)
 
-        def progress(fraction: float, label: str = label, shown: list[int] = shown) -> None:
+        def progress(fraction: float, label: str = label, shown: list[int] = shown,
+                     live: bool = live) -> None:
             tenth = int(fraction * 10)
-            if not quiet and tenth != shown[0]:
+            if live and tenth != shown[0]:
                 shown[0] = tenth
                 print(f"\r{label} {tenth * 10:3d} % of t_max", end="", file=sys.stderr,
                       flush=True)

@@ -30,8 +30,11 @@ def test_demo_runs_the_nominal_case_and_writes_the_summaries(tmp_path, capsys):
     out = tmp_path / "demo.json"
     runs_dir = tmp_path / "runs"
     assert main(["demo", "--case", "nominal", "--json", str(out), "--save-runs",
-                 str(runs_dir), "--quiet"]) == 0
-    printed = capsys.readouterr().out
+                 str(runs_dir)]) == 0
+    captured = capsys.readouterr()
+    printed = captured.out
+    # not a terminal: one progress line per run, no carriage-return counter
+    assert "\r" not in captured.err and captured.err.count("\n") >= 4
     assert "nominal" in printed and "conventional" in printed
     data = json.loads(out.read_text())
     assert data["plan"]["duration_s"] == pytest.approx(0.7588, abs=5e-4)
