@@ -3,10 +3,12 @@
 Wall-clock timings on a shared machine move by tens of per cent with the other
 tenants; an instruction count does not. For each case a closed-loop run of
 the proposed controller is recorded natively, then replayed through a fresh
-controller under ``valgrind --tool=callgrind`` twice: with no step and with
-every step. The difference over the number of steps is the cost of one
-``PathTrackingController.compute`` (path dynamics, eq 20, the QP on the steps
-that need it, eq 23, eq 16), start-up and imports excluded.
+controller under ``valgrind --tool=callgrind`` twice: one pass over the
+states, and two passes (each with a fresh controller). The difference over
+the number of steps is the cost of one ``PathTrackingController.compute``
+(path dynamics, eq 20, the QP on the steps that need it, eq 23, eq 16) once
+warm: start-up, imports and first-call set-up (a solver's lazy imports) fall
+out. The replays run with one BLAS thread and a fixed hash seed.
 
 Instructions are not seconds (a numpy call's overhead is many cheap
 instructions; a cache miss is one), but two versions of the code compare
@@ -57,8 +59,8 @@ def _record(name: str, folder: str) -> None:
     np.savez(os.path.join(folder, f"{name}_states.npz"), q=rollout.q, v=rollout.v)
 
 
-def _replay(name: str, folder: str, steps: int) -> None:
-    """Run ``steps`` controller steps on the recorded states (under valgrind)."""
+def _replay(name: str, folder: str, passes: int) -> None:
+    """Run the recorded states through ``passes`` fresh controllers (under valgrind)."""
     from pathtrack.control.base import ControlStatus, PlantState
     from pathtrack.control.path_tracking import PathTrackingController
     from pathtrack.dynamics import PathDynamics
@@ -71,22 +73,27 @@ def _replay(name: str, folder: str, steps: int) -> None:
     data = np.load(os.path.join(folder, f"{name}_states.npz"))
     states = [PlantState(t=0.0, q=q, v=v) for q, v in zip(data["q"], data["v"], strict=True)]
     spec = _spec(name)
-    controller = PathTrackingController(dynamics, profile, spec.gains, dt=spec.dt)
-    controller.reset(states[0])
     done = 0
-    for state in states[:steps]:
-        if controller.compute(state).status is ControlStatus.FINISHED:
-            break
-        done += 1
+    for _ in range(passes):
+        controller = PathTrackingController(dynamics, profile, spec.gains, dt=spec.dt)
+        controller.reset(states[0])
+        done = 0
+        for state in states:
+            if controller.compute(state).status is ControlStatus.FINISHED:
+                break
+            done += 1
     print(f"steps {done}")
 
 
-def _count(name: str, folder: str, steps: int) -> tuple[int, int]:
-    """Return (instructions, steps run) of one replay under callgrind."""
-    out = os.path.join(folder, f"callgrind.{name}.{steps}")
+def _count(name: str, folder: str, passes: int) -> tuple[int, int]:
+    """Return (instructions, steps of a pass) of ``passes`` replays under callgrind."""
+    out = os.path.join(folder, f"callgrind.{name}.{passes}")
     command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable,
-               __file__, "--replay", name, "--folder", folder, "--steps", str(steps)]
-    result = subprocess.run(command, capture_output=True, text=True, check=True)
+               __file__, "--replay", name, "--folder", folder, "--passes", str(passes)]
+    # One BLAS thread: idle OpenBLAS workers spin, and callgrind would count their spinning
+    # (which depends on timing); a fixed hash seed keeps dict and set orders alike.
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONHASHSEED="0")
+    result = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
     collected = re.search(r"Collected : (\d+)", result.stderr)
     done = re.search(r"steps (\d+)", result.stdout)
     if collected is None or done is None:
@@ -100,10 +107,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None)
     parser.add_argument("--replay", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--folder", default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--steps", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--passes", type=int, default=1, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.replay:
-        _replay(args.replay, args.folder, args.steps)
+        _replay(args.replay, args.folder, args.passes)
         return 0
     if shutil.which("valgrind") is None:
         print("valgrind is not on the PATH (Debian: apt-get install valgrind)", file=sys.stderr)
@@ -113,8 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.cases:
             print(f"{name}: recording, then two replays under callgrind ...", flush=True)
             _record(name, folder)
-            base, _ = _count(name, folder, 0)
-            total, steps = _count(name, folder, 10**9)
+            base, _ = _count(name, folder, 1)
+            total, steps = _count(name, folder, 2)
             rows.append({"case": name, "steps": steps,
                          "instructions_per_step": (total - base) / steps})
     print(f"{'case':<8} {'steps':>6} {'instructions/step':>18}")
