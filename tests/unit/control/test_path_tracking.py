@@ -29,30 +29,34 @@ def paper():
     return dynamics, plan
 
 
+def _realised_steps(dynamics, plan, gains, *, stride, speed, seed):
+    """Yield ``(ps, pdd, tau)`` at perturbed states along the plan where the controller's
+    xdd_c is realised (status OK or SATURATED): ``pdd`` is what the plant's p does."""
+    robot = dynamics.robot
+    controller = PathTrackingController(dynamics, plan.profile, gains)
+    rng = np.random.default_rng(seed)
+    for k in range(0, len(plan.profile.s) - 1, stride):
+        q = robot.integrate(plan.joint_path.q[k], rng.normal(scale=1e-4, size=robot.nv))
+        v = plan.joint_path.dq[k] * speed * np.sqrt(plan.profile.x[k]) + rng.normal(
+            scale=1e-3, size=robot.nv)
+        state = PlantState(t=0.0, q=q, v=v)
+        controller.reset(state)
+        out = controller.compute(state)
+        if out.status in (ControlStatus.OK, ControlStatus.SATURATED):
+            ps = dynamics.state(q, v, None)
+            yield ps, ps.J @ robot.forward_dynamics(q, v, out.tau) + ps.Jdot_v, out.tau
+
+
 def test_realisable_xdd_c_is_exactly_what_the_arm_does(paper):
     """Where eq (22) leaves an sdd interval, the plant's x accelerates by xdd_c of eq (20)."""
     dynamics, plan = paper
     robot = dynamics.robot
     gains = runs.DEFAULT_GAINS
-    controller = PathTrackingController(dynamics, plan.profile, gains)
-    rng = np.random.default_rng(0)
     checked = 0
-    for k in range(0, 500, 25):
-        q = plan.joint_path.q[k]
-        q = robot.integrate(q, rng.normal(scale=1e-4, size=2))
-        v = plan.joint_path.dq[k] * 0.5 * np.sqrt(plan.profile.x[k]) + rng.normal(scale=1e-3,
-                                                                               size=2)
-        state = PlantState(t=0.0, q=q, v=v)
-        controller.reset(state)
-        out = controller.compute(state)
-        if out.status not in (ControlStatus.OK, ControlStatus.SATURATED):
-            continue
-        ps = dynamics.state(q, v, None)
+    for ps, pdd, tau in _realised_steps(dynamics, plan, gains, stride=25, speed=0.5, seed=0):
         xdd_c = gains.kp * (dynamics.coords.x_desired - ps.x) - gains.kv * ps.xd
-        a = robot.forward_dynamics(q, v, out.tau)
-        pdd = ps.J @ a + ps.Jdot_v
         np.testing.assert_allclose(pdd[:-1], xdd_c, rtol=1e-7, atol=1e-7)
-        assert np.all(out.tau <= robot.tau_max) and np.all(out.tau >= robot.tau_min)
+        assert np.all(tau <= robot.tau_max) and np.all(tau >= robot.tau_min)
         checked += 1
     assert checked >= 10
 
@@ -130,22 +134,9 @@ def test_gain_matrices_act_as_matrices_in_eq_20(coupled):
     else:
         Kp, Kv = np.diag([1e4, 2e4]), np.diag([200.0, 300.0])
     gains = TrackingGains(kp=Kp, kv=Kv, ki=0.0)
-    controller = PathTrackingController(dynamics, plan.profile, gains)
-    robot = dynamics.robot
-    rng = np.random.default_rng(1)
     checked = 0
-    for k in range(0, 300, 15):
-        q = robot.integrate(plan.joint_path.q[k], rng.normal(scale=1e-4, size=3))
-        v = plan.joint_path.dq[k] * 0.3 * np.sqrt(plan.profile.x[k]) + rng.normal(scale=1e-3,
-                                                                                size=3)
-        state = PlantState(t=0.0, q=q, v=v)
-        controller.reset(state)
-        out = controller.compute(state)
-        if out.status not in (ControlStatus.OK, ControlStatus.SATURATED):
-            continue
-        ps = dynamics.state(q, v, None)
+    for ps, pdd, _ in _realised_steps(dynamics, plan, gains, stride=15, speed=0.3, seed=1):
         expected = Kp @ (dynamics.coords.x_desired - ps.x) - Kv @ ps.xd
-        pdd = ps.J @ robot.forward_dynamics(q, v, out.tau) + ps.Jdot_v
         np.testing.assert_allclose(pdd[:-1], expected, rtol=1e-7, atol=1e-6)
         checked += 1
     assert checked >= 8
