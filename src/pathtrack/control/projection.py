@@ -111,23 +111,46 @@ def reachable_set(
         lower: ``tau_min - b~``, shape ``(nv,)``.
         upper: ``tau_max - b~``, shape ``(nv,)``.
     """
-    # Rows alpha^T xdd + beta sdd <= gamma: the upper and the lower side of every joint.
-    alpha = np.vstack([M_x, -M_x])  # (2n, m-1)
-    beta = np.concatenate([m_s, -m_s])  # (2n,)
-    gamma = np.concatenate([upper, -lower])  # (2n,)
-    pos = beta > 0
-    neg = beta < 0
-    zero = ~(pos | neg)
-    bp, bn = beta[pos], beta[neg]
-    # Pair k (beta_k > 0) with l (beta_l < 0): (-beta_l alpha_k + beta_k alpha_l) xdd <= ...
-    G = -bn[None, :, None] * alpha[pos][:, None, :] + bp[:, None, None] * alpha[neg][None, :, :]
-    h = -bn[None, :] * gamma[pos][:, None] + bp[:, None] * gamma[neg][None, :]
-    G = np.concatenate([G.reshape(-1, alpha.shape[1]), alpha[zero]])
-    h = np.concatenate([h.reshape(-1), gamma[zero]])
+    # Joint i with sigma_i = m~s_i != 0 bounds sdd on both sides: with w_i = |sigma_i|,
+    # a_i = sgn(sigma_i) M~x_i and (L_i, U_i) = (l_i, u_i), or (-u_i, -l_i) where
+    # sigma_i < 0, it allows (L_i - a_i xdd) / w_i <= sdd <= (U_i - a_i xdd) / w_i.
+    # "sdd_min_i <= sdd_max_j", times w_i w_j > 0, is the half-space
+    #     (w_i a_j - w_j a_i) xdd <= w_i U_j - w_j L_i;
+    # pairs i = j always hold. Joints with sigma_i = 0 keep l_i <= M~x_i xdd <= u_i.
+    bounding = m_s != 0.0
+    every = bool(bounding.all())  # the usual case: no boolean indexing
+    sigma = m_s if every else m_s[bounding]
+    M_b = M_x if every else M_x[bounding]
+    lower_b = lower if every else lower[bounding]
+    upper_b = upper if every else upper[bounding]
+    positive = sigma > 0
+    weight = np.abs(sigma)
+    A = np.where(positive[:, None], M_b, -M_b)
+    U = np.where(positive, upper_b, -lower_b)
+    L = np.where(positive, lower_b, -upper_b)
+    k = weight.size
+    i, j = _OFF_DIAGONAL[k] if k < len(_OFF_DIAGONAL) else _off_diagonal(k)
+    G = weight[i, None] * A[j] - weight[j, None] * A[i]
+    h = weight[i] * U[j] - weight[j] * L[i]
+    if not every:
+        free = ~bounding
+        G = np.concatenate([G, M_x[free], -M_x[free]])
+        h = np.concatenate([h, upper[free], -lower[free]])
     norms = np.sqrt(np.einsum("ij,ij->i", G, G))
     scale = float(norms.max()) if norms.size else 0.0
-    keep = norms > 1e-12 * max(scale, 1e-300)  # drops the pairs of a joint with itself
+    keep = norms > 1e-12 * max(scale, 1e-300)  # a pair of parallel joints bounds nothing
+    if keep.all():
+        return ReachableSet(G=G / norms[:, None], h=h / norms)
     return ReachableSet(G=G[keep] / norms[keep, None], h=h[keep] / norms[keep])
+
+
+def _off_diagonal(k: int) -> tuple[FloatArray, FloatArray]:
+    """Index arrays ``(i, j)`` of the ordered pairs ``i != j`` of ``k`` joints."""
+    i, j = np.nonzero(~np.eye(k, dtype=bool))
+    return i, j
+
+
+_OFF_DIAGONAL = [_off_diagonal(k) for k in range(13)]
 
 
 class Projector:
