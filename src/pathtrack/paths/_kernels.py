@@ -23,15 +23,27 @@ from pathtrack.paths.base import PathCoordinates
 class KernelCoordinates(PathCoordinates):
     """Base of the shipped families: public methods = input check + float kernel."""
 
-    # The kernels (contract as in PathCoordinates; domain checks belong in them).
+    # The kernels: inputs already checked for shape and finiteness; domain checks
+    # (the centre of a circle, beyond a curve's ends) belong in them.
     @abc.abstractmethod
-    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]: ...
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """Return ``p = [x, s]`` of the operational point ``y``.
+
+        Args:
+            y: ``space.point_size`` floats.
+            s_hint: As for :meth:`PathCoordinates.to_path`.
+
+        Raises:
+            PathDomainError: Where the coordinates are undefined.
+        """
 
     @abc.abstractmethod
-    def _jacobian_flat(self, p: list[float]) -> list[float]: ...
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """Return ``J1 = dy/dp`` at ``p`` (m floats), row-major: ``m * m`` floats."""
 
     @abc.abstractmethod
-    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]: ...
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """Return ``J1dot @ pd`` (m floats) at ``p`` moving at ``pd`` (m floats each)."""
 
     def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
         """Map an operational point to ``p = [x, s]`` (see :meth:`PathCoordinates.to_path`)."""
