@@ -1,38 +1,10 @@
-"""Browser playback of robots and closed-loop runs with meshcat.
-
-:class:`Viewer` shows a :class:`~pathtrack.robot.RobotModel` in meshcat's
-browser viewer and plays :class:`~pathtrack.sim.Rollout` objects in real time
-(time-scaled by ``speed``): the desired path and the tool's actual trace are
-drawn as lines (thin tubes), each link turns red while the joint that drives it is at its
-torque limit, and the nominal plan can ride along as a second, translucent
-robot, so the time stretching of the path tracking controller shows beside
-the plan. :meth:`Viewer.export_html` writes the same playback as one
-self-contained HTML file (meshcat's animation, viewer code and meshes
-inlined): it plays in any browser with no server and no network.
-
-The numbers behind a playback (:func:`playback_frames`,
-:meth:`RobotGeometry.links_at_limit`) are plain arrays; they need no server.
-
-Example:
-    >>> with Viewer(robot) as viewer:                                  # doctest: +SKIP
-    ...     viewer.play(result.rollout, coords=coords, nominal=plan)
-    ...     viewer.export_html("run.html", result.rollout, coords=coords, nominal=plan)
-
-Stack notes (meshcat 0.3.2, pin 4.1): pin's ``MeshcatVisualizer`` only loads
-the shapes here; its ``setCameraTarget``/``setCameraPosition`` call methods
-meshcat lacks, so the camera is placed with ``set_property("position")`` on
-``/Cameras/default/rotated/<object>``. Meshcat's camera orbits the world
-origin, so the scene is shifted to put the point of interest there.
-``ViewerWindow`` has no ``close()``: :meth:`Viewer.close` ends the server
-process this viewer started.
-"""
+"""The :class:`Viewer`: meshcat's browser viewer, live playback and HTML export."""
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
 import io
-import logging
 import math
 import os
 import subprocess
@@ -44,7 +16,6 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-import coal
 import meshcat
 import meshcat.animation as mcanim
 import meshcat.geometry as mcg
@@ -55,313 +26,35 @@ import zmq
 from pinocchio.visualize import MeshcatVisualizer
 
 from pathtrack.arrays import FloatArray
-from pathtrack.exceptions import PathtrackError
 from pathtrack.paths.base import PathCoordinates
 from pathtrack.planning.planner import Plan
 from pathtrack.robot.model import RobotModel
-from pathtrack.robot.spaces import OperationalSpace
 from pathtrack.sim.rollout import Rollout
-
-logger = logging.getLogger(__name__)
-
-IntArray = npt.NDArray[np.int64]
-BoolArray = npt.NDArray[np.bool_]
-
-LIMIT_COLOR = (0.85, 0.08, 0.08, 1.0)
-"""RGBA of a link while the joint driving it is at its torque limit."""
-NOMINAL_COLOR = (0.6, 0.4, 0.9, 0.35)
-"""RGBA of the translucent robot that follows the nominal plan."""
-DESIRED_PATH_COLOR = 0x1A9641
-"""Colour of the desired path (meshcat's 0xRRGGBB)."""
-TRACE_COLOR = 0x202020
-"""Colour of the tool's actual trace."""
-
-_ROOT = "pathtrack"
-_ROBOT = f"{_ROOT}/robot"
-_LIMIT = f"{_ROOT}/limit"
-_NOMINAL = f"{_ROOT}/nominal"
-_LINES = f"{_ROOT}/lines"  # drawn with draw_path
-_PLAYBACK = f"{_ROOT}/playback"  # desired path and trace of the current playback
-_CAMERA = "/Cameras/default/rotated/<object>"
-_LOOP_HOLD_S = 0.5  # pause on the last frame before a loop starts again, [s]
-_MAX_TRACE_CHUNKS = 120  # pieces of the exported trace that appear one after another
-_PATH_SAMPLES = 400
-_PATH_RADIUS = 0.004  # desired-path tube radius per metre of scene extent, [-]
-_FOV_DEG = 40.0  # vertical field of view of the camera (meshcat's default: 75)
+from pathtrack.viewer._common import (
+    _CAMERA,
+    _FOV_DEG,
+    _LIMIT,
+    _LINES,
+    _LOOP_HOLD_S,
+    _MAX_TRACE_CHUNKS,
+    _NOMINAL,
+    _PATH_RADIUS,
+    _PLAYBACK,
+    _ROBOT,
+    _ROOT,
+    DESIRED_PATH_COLOR,
+    LIMIT_COLOR,
+    NOMINAL_COLOR,
+    TRACE_COLOR,
+    BoolArray,
+    PlaybackError,
+    logger,
+)
+from pathtrack.viewer.frames import PlaybackFrames, playback_frames
+from pathtrack.viewer.geometry import _matrix, _parents, _subset, load_geometry
+from pathtrack.viewer.shapes import _extent, desired_path_points, tube_mesh
 
 
-class PlaybackError(PathtrackError):
-    """A rollout cannot be shown: bad playback settings, wrong robot, no meshcat server."""
-
-
-# ------------------------------------------------------------------- frames
-@dataclasses.dataclass(frozen=True, eq=False)
-class PlaybackFrames:
-    """A rollout resampled at the playback frame rate.
-
-    Frame ``f`` is shown ``f / fps`` seconds after the playback starts and
-    stands for rollout time ``time[f] = t0 + f * speed / fps`` (the last frame
-    is the rollout's last sample).
-
-    Attributes:
-        time: Rollout time of each frame, shape ``(F,)``, in [s].
-        sample: Index of the rollout sample shown (the nearest), shape ``(F,)``.
-        q: Configurations shown, shape ``(F, nq)``.
-        saturated: Joints at a torque limit, shape ``(F, nv)``, bool: True when
-            the joint is at its limit at any sample since the previous frame,
-            so short saturations are not lost between frames.
-        nominal_q: Configurations of the nominal plan at ``time - t0``, shape
-            ``(F, nq)``, or None without a plan.
-        fps: Frames per second of the playback, in [1/s].
-        speed: Rollout seconds per playback second, [-].
-    """
-
-    time: FloatArray
-    sample: IntArray
-    q: FloatArray
-    saturated: BoolArray
-    nominal_q: FloatArray | None
-    fps: float
-    speed: float
-
-    def __post_init__(self) -> None:
-        for name in ("time", "sample", "q", "saturated", "nominal_q"):
-            value = getattr(self, name)
-            if value is not None:
-                array = np.array(value)
-                array.setflags(write=False)
-                object.__setattr__(self, name, array)
-
-    def __len__(self) -> int:
-        return int(self.time.shape[0])
-
-    @property
-    def wall_time(self) -> FloatArray:
-        """When each frame is shown after the start, shape ``(F,)``, in [s]."""
-        return np.arange(len(self)) / self.fps
-
-
-def playback_frames(
-    rollout: Rollout,
-    robot: RobotModel,
-    *,
-    nominal: Plan | None = None,
-    fps: float = 30.0,
-    speed: float = 1.0,
-) -> PlaybackFrames:
-    """Resample a rollout for playback at ``fps`` frames per second, time-scaled by ``speed``.
-
-    Args:
-        rollout: The run to show.
-        robot: The robot it ran on (nq must match).
-        nominal: The nominal plan; its configuration at time ``t`` is
-            ``joint_path.evaluate(profile.s_at_time(t))`` (held at the end).
-        fps: Frames per second, ``> 0``.
-        speed: Rollout seconds per playback second, ``> 0`` (0.5 is half speed).
-
-    Returns:
-        The frames.
-
-    Raises:
-        PlaybackError: On an empty rollout, a robot of another size, or a
-            non-positive ``fps`` or ``speed``.
-    """
-    if not (math.isfinite(fps) and fps > 0):
-        raise PlaybackError(f"fps must be a positive number, got {fps}")
-    if not (math.isfinite(speed) and speed > 0):
-        raise PlaybackError(f"speed must be a positive number, got {speed}")
-    if len(rollout) == 0:
-        raise PlaybackError("the rollout has no samples to play")
-    if rollout.nq != robot.nq:
-        raise PlaybackError(
-            f"the rollout has nq = {rollout.nq} but robot {robot.name!r} has nq = {robot.nq}; "
-            "play it with the robot it ran on"
-        )
-    t = rollout.t
-    step = speed / fps
-    count = int(math.floor((t[-1] - t[0]) / step + 1e-9)) + 1
-    times = t[0] + np.arange(count) * step
-    if times[-1] < t[-1] - 1e-12:
-        times = np.append(times, t[-1])
-    sample = _nearest(t, times)
-    # Saturation over the samples since the previous frame (at least the frame's own).
-    counts = np.cumsum(rollout.saturated, axis=0, dtype=np.int64)  # (K, nv)
-    previous = np.concatenate([[-1], sample[:-1]])
-    low = np.minimum(previous, sample - 1)
-    before = np.where(low[:, None] >= 0, counts[np.maximum(low, 0)], 0)
-    saturated = (counts[sample] - before) > 0
-    nominal_q = None
-    if nominal is not None:
-        s = np.atleast_1d(nominal.profile.s_at_time(times - t[0]))
-        nominal_q = np.array([nominal.joint_path.evaluate(float(si), robot)[0] for si in s])
-    return PlaybackFrames(
-        time=times, sample=sample, q=np.array(rollout.q[sample]), saturated=saturated,
-        nominal_q=nominal_q, fps=float(fps), speed=float(speed),
-    )
-
-
-def _nearest(t: FloatArray, times: FloatArray) -> IntArray:
-    right = np.clip(np.searchsorted(t, times), 0, t.size - 1)
-    left = np.clip(right - 1, 0, t.size - 1)
-    use_left = np.abs(times - t[left]) <= np.abs(t[right] - times)
-    return np.where(use_left, left, right).astype(np.int64)
-
-
-# ----------------------------------------------------------------- geometry
-@dataclasses.dataclass(frozen=True, eq=False)
-class RobotGeometry:
-    """The shapes of a robot for display, on a model matching ``robot.model``.
-
-    Attributes:
-        model: The Pinocchio model the shapes hang on (reduced like the
-            robot's when it has locked joints).
-        visual: The URDF's visual shapes.
-        light: One shape set per joint for the overlays (the red links and
-            the nominal robot): the joint's collision shapes when it has any
-            (coarse meshes, small in an HTML file), else its visual shapes.
-        dof_joint: Pinocchio joint index of each velocity coordinate, shape ``(nv,)``.
-    """
-
-    model: pin.Model
-    visual: pin.GeometryModel
-    light: pin.GeometryModel
-    dof_joint: IntArray
-
-    def joints_at_limit(self, saturated: npt.ArrayLike) -> BoolArray:
-        """Return which joints are at a limit, shape ``(F, njoints)``, from ``(F, nv)`` flags."""
-        flags = np.atleast_2d(np.asarray(saturated, dtype=bool))
-        out = np.zeros((flags.shape[0], self.model.njoints), dtype=bool)
-        for k, joint in enumerate(self.dof_joint):
-            out[:, joint] |= flags[:, k]
-        return out
-
-    def links_at_limit(
-        self, saturated: npt.ArrayLike, geometry: pin.GeometryModel | None = None
-    ) -> BoolArray:
-        """Return which shapes take the limit colour, shape ``(F, ngeoms)``.
-
-        A shape takes it while a degree of freedom of its parent joint (the
-        joint that drives the link) is saturated.
-
-        Args:
-            saturated: Saturation flags, shape ``(F, nv)`` (e.g.
-                :attr:`PlaybackFrames.saturated`).
-            geometry: The shape set; default :attr:`visual`.
-        """
-        geometry = self.visual if geometry is None else geometry
-        joints = self.joints_at_limit(saturated)
-        parents = np.array([obj.parentJoint for obj in geometry.geometryObjects], dtype=int)
-        return joints[:, parents] if parents.size else np.zeros((joints.shape[0], 0), bool)
-
-    def poses(self, q: npt.ArrayLike, geometry: pin.GeometryModel | None = None) -> FloatArray:
-        """Return the world poses of the shapes at each configuration.
-
-        Args:
-            q: Configurations, shape ``(F, nq)`` or ``(nq,)``.
-            geometry: The shape set; default :attr:`visual`.
-
-        Returns:
-            ``(x, y, z, qx, qy, qz, qw)`` per shape, shape ``(F, ngeoms, 7)``, in [m].
-        """
-        geometry = self.visual if geometry is None else geometry
-        qs = np.atleast_2d(np.asarray(q, dtype=float))
-        data, gdata = self.model.createData(), pin.GeometryData(geometry)
-        out = np.empty((qs.shape[0], geometry.ngeoms, 7))
-        for f, qf in enumerate(qs):
-            pin.forwardKinematics(self.model, data, qf)
-            pin.updateGeometryPlacements(self.model, data, geometry, gdata)
-            for g in range(geometry.ngeoms):
-                out[f, g] = pin.SE3ToXYZQUAT(gdata.oMg[g])
-        return out
-
-    def joint_origins(self, q: npt.ArrayLike) -> FloatArray:
-        """Return the joint origins at each configuration, shape ``(F, njoints, 3)``, in [m]."""
-        qs = np.atleast_2d(np.asarray(q, dtype=float))
-        data = self.model.createData()
-        out = np.empty((qs.shape[0], self.model.njoints, 3))
-        for f, qf in enumerate(qs):
-            pin.forwardKinematics(self.model, data, qf)
-            for j in range(self.model.njoints):
-                out[f, j] = data.oMi[j].translation
-        return out
-
-
-def load_geometry(robot: RobotModel) -> RobotGeometry:
-    """Build the display shapes of a robot from its URDF (see :class:`RobotGeometry`).
-
-    The visual and collision models are built on the full URDF model and
-    reduced with the robot's locked joints, like the robot's own model.
-
-    Raises:
-        PlaybackError: If the URDF's meshes cannot be found, or the shapes'
-            model does not match ``robot.model``.
-    """
-    urdf = str(robot.urdf_path)
-    dirs = [str(p) for p in robot.package_dirs]
-    try:
-        full = pin.buildModelFromUrdf(urdf)
-        visual = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=dirs)
-        collision = pin.buildGeomFromUrdf(
-            full, urdf, pin.GeometryType.COLLISION, package_dirs=dirs)
-    except (ValueError, RuntimeError) as exc:
-        raise PlaybackError(
-            f"cannot build the shapes of robot {robot.name!r} from {urdf}: {exc}; if a "
-            "package:// mesh is not found, pass its folder to load_robot(package_dirs=[...])"
-        ) from exc
-    model = full
-    if robot.locked_joints:
-        q_ref = pin.neutral(full)
-        ids = []
-        for name, value in robot.locked_joints.items():
-            j = full.getJointId(name)
-            if full.joints[j].nq == 1:
-                q_ref[full.joints[j].idx_q] = value
-            ids.append(j)
-        model, (visual, collision) = pin.buildReducedModel(full, [visual, collision], ids, q_ref)
-    names = [model.names[j] for j in range(1, model.njoints)]
-    if model.nq != robot.nq or names != robot.joint_names:
-        raise PlaybackError(
-            f"the shapes' model of {urdf} has joints {names} (nq = {model.nq}) but robot "
-            f"{robot.name!r} has {robot.joint_names} (nq = {robot.nq})"
-        )
-    dof_joint = np.empty(model.nv, dtype=np.int64)
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        dof_joint[joint.idx_v:joint.idx_v + joint.nv] = j
-    return RobotGeometry(model=model, visual=visual, light=_light_shapes(visual, collision),
-                         dof_joint=dof_joint)
-
-
-def _light_shapes(visual: pin.GeometryModel, collision: pin.GeometryModel) -> pin.GeometryModel:
-    """Per joint, the collision shapes if there are any, else the visual ones (copied)."""
-    with_collision = {obj.parentJoint for obj in collision.geometryObjects}
-    light = pin.GeometryModel()
-    for source, keep in ((collision, lambda j: True),
-                         (visual, lambda j: j not in with_collision)):
-        for obj in source.geometryObjects:
-            if keep(obj.parentJoint):
-                copy = obj.copy()
-                copy.name = f"{len(light.geometryObjects)}_{obj.name}"
-                copy.overrideMaterial = True  # meshes take the overlay colour too
-                if copy.meshPath and isinstance(copy.geometry, coal.BVHModelBase):
-                    # Send the triangles, not the file: the viewer then computes
-                    # normals (STL files often hold zero normals: black shading).
-                    # The loaded triangles are already scaled.
-                    copy.meshPath = ""
-                    copy.meshScale = np.ones(3)
-                light.addGeometryObject(copy)
-    return light
-
-
-def _subset(geometry: pin.GeometryModel, keep: Sequence[bool]) -> pin.GeometryModel:
-    out = pin.GeometryModel()
-    for obj, wanted in zip(geometry.geometryObjects, keep, strict=True):
-        if wanted:
-            out.addGeometryObject(obj.copy())
-    return out
-
-
-# ------------------------------------------------------------------- viewer
 @dataclasses.dataclass(eq=False)
 class _Layer:
     """One loaded copy of the robot's shapes in the meshcat tree."""
@@ -887,89 +580,6 @@ def _animation(playback: _Playback, pieces: Sequence[tuple[str, int]], hold: int
         animation.clips[node(path)] = clip
     return animation
 
-
-def tube_mesh(points: npt.ArrayLike, radius: float,
-              sides: int = 8) -> tuple[FloatArray, IntArray] | None:
-    """Return a tube around a polyline as triangles, or None if it has no length.
-
-    Args:
-        points: The polyline, shape ``(N, 3)``, in [m]; points closer than
-            ``radius`` to the previous kept one are dropped (not the last).
-        radius: Tube radius, in [m], ``> 0``.
-        sides: Vertices per ring.
-
-    Returns:
-        Vertices, shape ``(M * sides, 3)``, and faces (vertex indices), shape
-        ``(2 * (M - 1) * sides, 3)``, for the M kept points.
-    """
-    P = np.asarray(points, dtype=float)
-    # Keep points at least a radius apart (and the last one): a 1 kHz trace has far
-    # more points than a tube of that width shows, and each one costs HTML bytes.
-    kept = [0]
-    for i in range(1, len(P)):
-        if np.linalg.norm(P[i] - P[kept[-1]]) >= radius:
-            kept.append(i)
-    if kept[-1] != len(P) - 1 and np.linalg.norm(P[-1] - P[kept[-1]]) > 1e-9:
-        kept.append(len(P) - 1)
-    P = P[kept]
-    if len(P) < 2:
-        return None
-    tangents = np.gradient(P, axis=0)
-    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
-    # Normals carried along the curve by projection (no twist to speak of).
-    seed = np.eye(3)[int(np.argmin(np.abs(tangents[0])))]
-    normals = np.empty_like(P)
-    n = seed - (seed @ tangents[0]) * tangents[0]
-    for i, t in enumerate(tangents):
-        n = n - (n @ t) * t
-        norm = np.linalg.norm(n)
-        if norm < 1e-9:  # the curve turned back on itself: start a new normal
-            n = np.eye(3)[int(np.argmin(np.abs(t)))]
-            n = n - (n @ t) * t
-            norm = np.linalg.norm(n)
-        n = n / norm
-        normals[i] = n
-    binormals = np.cross(tangents, normals)
-    angles = 2 * np.pi * np.arange(sides) / sides
-    ring = np.cos(angles)[None, :, None] * normals[:, None] + (
-        np.sin(angles)[None, :, None] * binormals[:, None])  # (M, sides, 3)
-    vertices = (P[:, None] + radius * ring).reshape(-1, 3)
-    i = np.arange(len(P) - 1)[:, None] * sides
-    j = np.arange(sides)[None, :]
-    a, b = i + j, i + (j + 1) % sides
-    c, d = a + sides, b + sides
-    faces = np.concatenate([np.stack([a, b, d], -1), np.stack([a, d, c], -1)], axis=1)
-    return vertices, faces.reshape(-1, 3).astype(np.int64)
-
-
-def _extent(points: np.ndarray) -> float:
-    """Diagonal of the box around ``points``, at least 0.25, in [m]."""
-    return max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 0.25)
-
-
-def desired_path_points(coords: PathCoordinates, *, z: float = 0.0,
-                        num: int = _PATH_SAMPLES) -> FloatArray:
-    """Return points of the desired path in 3-D, shape ``(num, 3)``, in [m].
-
-    Planar spaces get the height ``z`` (the tool's, for an arm moving in a
-    horizontal plane); pose spaces keep the position.
-    """
-    s = np.linspace(coords.s_range[0], coords.s_range[1], num)
-    y = np.array([coords.path_point(float(si)) for si in s])
-    if coords.space in (OperationalSpace.PLANAR, OperationalSpace.PLANAR_HEADING):
-        return np.column_stack([y[:, 0], y[:, 1], np.full(num, z)])
-    return np.array(y[:, :3])
-
-
-def _parents(geometry: pin.GeometryModel) -> IntArray:
-    return np.array([obj.parentJoint for obj in geometry.geometryObjects], dtype=np.int64)
-
-
-def _matrix(pose: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Return the 4x4 transform of an XYZQUAT pose with the shape's scale applied."""
-    T = pin.XYZQUATToSE3(pose).homogeneous
-    T[:3, :3] *= scale  # scale the columns (the shape's own axes)
-    return T
 
 
 def _check_server(zmq_url: str, timeout_s: float = 3.0) -> None:
