@@ -100,18 +100,19 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-_TABLE_HEADER = (f"{'case':<14} {'controller':<13} {'Kp':>8} {'max mm':>9} {'rms mm':>8} "
-                 f"{'after 0.1s':>10} {'time s':>7} {'done':>5} {'sat':>5} {'peak':>7}")
+def _table_header(case_width: int = 14) -> str:
+    return (f"{'case':<{case_width}} {'controller':<13} {'Kp':>8} {'max mm':>9} {'rms mm':>8} "
+            f"{'after 0.1s':>10} {'time s':>7} {'done':>5} {'sat':>5} {'peak':>7}")
 
 
-def _row(result: Any, dynamics: Any) -> str:
+def _row(result: Any, dynamics: Any, case_width: int = 14) -> str:
     from pathtrack.metrics import max_path_error_after
 
     s = result.summary
     after = max_path_error_after(result.rollout, dynamics.robot, dynamics.coords, t0=0.1)
     kp = float(max(result.spec.gains.as_dict()["kp"])) if isinstance(
         result.spec.gains.as_dict()["kp"], list) else float(result.spec.gains.kp)
-    return (f"{result.spec.case:<14} {result.spec.controller.value:<13} {kp:>8.0f} "
+    return (f"{result.spec.case:<{case_width}} {result.spec.controller.value:<13} {kp:>8.0f} "
             f"{s.max_path_error_mm:>9.3f} {s.rms_path_error_mm:>8.3f} {after:>10.3f} "
             f"{s.completion_time_s:>7.3f} {'yes' if s.finished else 'no':>5} "
             f"{s.saturated_fraction:>5.2f} {s.peak_torque_ratio:>7.4f}")
@@ -149,9 +150,10 @@ def _run_all(specs: Sequence[Any], dynamics: Any, plan: Any, quiet: bool,
 
 def _report(results: Sequence[Any], dynamics: Any, plan: Any, args: argparse.Namespace,
             name: str) -> None:
-    print(_TABLE_HEADER)
+    width = max([14, *(len(result.spec.case) for result in results)])  # the columns line up
+    print(_table_header(width))
     for result in results:
-        print(_row(result, dynamics))
+        print(_row(result, dynamics, width))
     if args.json:
         from pathtrack.metrics import max_path_error_after
 

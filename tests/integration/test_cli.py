@@ -73,3 +73,11 @@ def test_track_writes_one_standalone_page_per_run(tmp_path, capsys):
                      for c in ("conventional", "proposed", "time_scaling")]
     html = (out / pages[1]).read_text()
     assert len(html) > 500_000 and '<script src="http' not in html
+    # the table's columns line up under a case name longer than the default width
+    lines = [line for line in capsys.readouterr().out.splitlines()
+             if line.startswith(("case ", "friction_mass_error "))]
+    header, rows = lines[0], lines[1:]
+    assert len(rows) == 3
+    at = header.index("controller")
+    assert sorted(row[at:].split()[0] for row in rows) == [
+        "conventional", "proposed", "time_scaling"]
