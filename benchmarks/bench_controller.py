@@ -13,9 +13,10 @@ The controller is timed alone in one pass over the recorded states, the path
 dynamics alone in a second pass over the same states.
 
 Timings on a shared machine move with its other tenants, by tens of per cent
-from one second to the next. Every row gives the median over all repeats and,
-as ``best``, the median of the fastest repeat (``timeit``'s rule: the fastest
-run is the least disturbed one).
+from one second to the next. The repeats run round-robin over all rows, so a
+slow spell spoils one repeat of each row rather than every repeat of one.
+Every row gives the median over all repeats and, as ``best``, the median of
+the fastest repeat (``timeit``'s rule: the fastest run is the least disturbed one).
 
 It also times the plant alone (``Plant.advance`` per control period) and a
 whole closed-loop run (real-time factor = simulated time / wall time).
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
     parser.add_argument("--solvers", nargs="+", default=SOLVERS, choices=SOLVERS)
     args = parser.parse_args(argv)
-    rows, sims = [], []
+    rows, sims, cases = [], [], []
     for name in args.cases:
         experiment, dynamics, plan, spec = _setup(name)
         start = time.perf_counter()
@@ -90,11 +91,16 @@ def main(argv: list[str] | None = None) -> int:
                      "plant_advance_median_us": _percentiles(advance)[0]})
         states = [PlantState(t=float(rollout.t[k]), q=rollout.q[k], v=rollout.v[k])
                   for k in range(len(rollout.t))]
-        for solver in args.solvers:
-            dyn_t, step_t, qp_t = [], [], []
-            best_step = math.inf  # the fastest repeat's median step (see the module doc)
-            projected = 0
-            for _ in range(args.repeats):
+        cases.append((name, experiment, dynamics, plan, spec, states))
+    # Repeats outermost, round-robin over cases and solvers: a slow spell of the
+    # machine (seconds long) then spoils one repeat of each row, not all of one row's.
+    timings = {(case[0], solver): {"dyn": [], "step": [], "qp": [], "best": math.inf,
+                                   "projected": 0}
+               for case in cases for solver in args.solvers}
+    for _ in range(args.repeats):
+        for name, _experiment, dynamics, plan, spec, states in cases:
+            for solver in args.solvers:
+                timing = timings[name, solver]
                 # Pass 1: the controller alone, exactly as in the closed loop.
                 controller = PathTrackingController(dynamics, plan.profile, spec.gains,
                                                     dt=spec.dt, solver=solver)
@@ -107,24 +113,27 @@ def main(argv: list[str] | None = None) -> int:
                     if out.status is ControlStatus.FINISHED:
                         break
                     hints.append(controller._s_hint)
-                    qp = float(out.diagnostics.get("qp_time", 0.0))
                     repeat_t.append(t1 - t0)
                     if out.status in (ControlStatus.PROJECTED, ControlStatus.FALLBACK):
-                        projected += 1
-                        qp_t.append(qp)
-                step_t += repeat_t
-                best_step = min(best_step, _percentiles(repeat_t)[0])
+                        timing["projected"] += 1
+                        timing["qp"].append(float(out.diagnostics.get("qp_time", 0.0)))
+                timing["step"] += repeat_t
+                timing["best"] = min(timing["best"], _percentiles(repeat_t)[0])
                 # Pass 2: its first stage, the path dynamics, on the same states.
                 hint = None
                 for state, next_hint in zip(states, hints, strict=False):
                     t0 = time.perf_counter()
                     dynamics.state(state.q, state.v, hint)
-                    dyn_t.append(time.perf_counter() - t0)
+                    timing["dyn"].append(time.perf_counter() - t0)
                     hint = next_hint
+    for name, experiment, *_ in cases:
+        for solver in args.solvers:
+            timing = timings[name, solver]
             row = {"case": name, "robot": experiment.robot.name, "solver": solver,
-                   "steps": len(step_t), "projected_steps": projected,
-                   "step_best_repeat_median_us": best_step}
-            for key, values in (("step", step_t), ("dynamics", dyn_t), ("qp", qp_t)):
+                   "steps": len(timing["step"]), "projected_steps": timing["projected"],
+                   "step_best_repeat_median_us": timing["best"]}
+            for key, values in (("step", timing["step"]), ("dynamics", timing["dyn"]),
+                                ("qp", timing["qp"])):
                 median, p99 = _percentiles(values)
                 row[f"{key}_median_us"], row[f"{key}_p99_us"] = median, p99
             # The QP runs on the projected steps only: the median step has none.
