@@ -137,8 +137,7 @@ def _run_all(specs: Sequence[Any], dynamics: Any, plan: Any, quiet: bool,
             tenth = int(fraction * 10)
             if live and tenth != shown[0]:
                 shown[0] = tenth
-                print(f"\r{label} {tenth * 10:3d} % of t_max", end="", file=sys.stderr,
-                      flush=True)
+                print(f"\r{label} {tenth * 10:3d} %", end="", file=sys.stderr, flush=True)
 
         source = str(experiment.source) if experiment.source is not None else experiment.name
         results.append(run(spec, dynamics, plan, progress=progress,

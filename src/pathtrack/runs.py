@@ -182,7 +182,7 @@ def run(
         spec: What to run.
         dynamics: The controller's robot and path coordinates.
         plan: The nominal plan.
-        progress: Called with the fraction of ``t_max`` simulated.
+        progress: Called with the fraction of the run done (see :func:`~pathtrack.sim.simulate`).
         metadata: Extra strings stored in the rollout (e.g. the experiment file,
             so that ``pathtrack play`` can rebuild the robot and the path).
     """

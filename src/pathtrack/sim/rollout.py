@@ -335,8 +335,12 @@ def simulate(
         dt: Control period, in [s].
         t_max: End time on the rollout's time axis, in [s], ``> t0``.
         rng: Generator for the torque noise; required when the plant has noise.
-        progress: Called with the fraction of ``[t0, t_max]`` done, in [0, 1],
-            about every 1 % and with 1.0 at the end (for a CLI progress bar).
+        progress: Called with the fraction of the run done, in [0, 1]: the larger
+            of the fraction of ``[t0, t_max]`` simulated and the controller's
+            progress (``lambda`` of eq 25, where it reports one), never
+            decreasing; about every 1 % of ``t_max`` and with 1.0 at the end
+            (for a CLI progress bar: a run usually ends at ``lambda = 1``, long
+            before ``t_max``).
         metadata: Extra strings to store in the rollout's metadata.
 
     Returns:
@@ -392,6 +396,7 @@ def simulate(
     info.update({str(k): str(v) for k, v in (metadata or {}).items()})
     recorder = _Recorder(plant, n_periods + 1)
     report_every = max(1, n_periods // 100)
+    done = 0.0  # reported progress
     advance, clip = plant._advance, plant._clip
     draw = plant.disturbances.noise.sample if plant.disturbances.noise is not None else None
     isfinite = math.isfinite
@@ -448,7 +453,10 @@ def simulate(
             )
         q, v = q_next, v_next
         if progress is not None and k % report_every == 0:
-            progress(min(1.0, (t - t0) / (t_max - t0)))
+            lam = output.progress  # NaN where the controller reports none
+            done = max(done, min(1.0, (t - t0) / (t_max - t0)),
+                       min(1.0, lam) if lam == lam else 0.0)
+            progress(done)
     if progress is not None:
         progress(1.0)
     return recorder.rollout(finished, info)

@@ -163,6 +163,17 @@ def test_progress_callback_reaches_one():
     assert np.all(np.diff(fractions) >= 0) and fractions[0] >= 0
 
 
+def test_progress_follows_the_controllers_lambda_when_it_runs_ahead_of_time():
+    """A run that finishes at 0.1 s of t_max = 1 s reports 0 .. 1 along the way."""
+    fractions = []
+    run = simulate(Plant(_robot()), ConstantTorque([0.0, 0.0], finish_at=0.1), _start(),
+                   t_max=1.0, progress=fractions.append)
+    assert run.finished
+    assert np.all(np.diff(fractions) >= 0) and fractions[-1] == 1.0
+    before_end = fractions[:-1]
+    assert max(before_end) > 0.85 and len([f for f in before_end if f > 0.5]) >= 4
+
+
 def test_states_given_to_the_controller_are_read_only():
     class Mutator(Controller):
         def compute(self, state):
