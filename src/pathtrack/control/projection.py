@@ -21,13 +21,15 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
-import qpsolvers
-import scipy.sparse
 
 from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import SolverError
+
+if TYPE_CHECKING:
+    import qpsolvers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,6 +165,10 @@ class Projector:
     """
 
     def __init__(self, solver: str = "daqp") -> None:
+        # imported here, not with the package: qpsolvers (and the scipy modules it
+        # loads) costs ~0.3 s, most of `import pathtrack`
+        import qpsolvers
+
         if solver not in qpsolvers.available_solvers:
             raise SolverError(
                 f"QP solver {solver!r} is not available; installed: "
@@ -171,6 +177,12 @@ class Projector:
         self.solver = solver
         self._options: dict[str, object] = dict(_TIGHT_OPTIONS.get(solver, {}))
         self._sparse = solver in _SPARSE_SOLVERS
+        self._problem = qpsolvers.Problem
+        self._solve_problem = qpsolvers.solve_problem
+        if self._sparse:
+            import scipy.sparse
+
+            self._csc = scipy.sparse.csc_matrix
         self.last_solve_time = 0.0
 
     def build_problem(self, xdd_c: FloatArray, reachable: ReachableSet) -> qpsolvers.Problem:
@@ -178,8 +190,8 @@ class Projector:
         dim = xdd_c.size
         P, G = np.eye(dim), reachable.G
         if self._sparse:
-            P, G = scipy.sparse.csc_matrix(P), scipy.sparse.csc_matrix(G)
-        return qpsolvers.Problem(P=P, q=-np.asarray(xdd_c, dtype=float), G=G, h=reachable.h)
+            P, G = self._csc(P), self._csc(G)
+        return self._problem(P=P, q=-np.asarray(xdd_c, dtype=float), G=G, h=reachable.h)
 
     def project(self, xdd_c: FloatArray, reachable: ReachableSet) -> FloatArray:
         """Return the point of ``U~'`` closest to ``xdd_c``.
@@ -190,7 +202,7 @@ class Projector:
         problem = self.build_problem(xdd_c, reachable)
         start = time.perf_counter()
         try:
-            solution = qpsolvers.solve_problem(problem, solver=self.solver, **self._options)
+            solution = self._solve_problem(problem, solver=self.solver, **self._options)
         except Exception as exc:  # noqa: BLE001 - any solver failure becomes a SolverError
             raise SolverError(f"QP solver {self.solver!r} failed: {exc}", problem) from exc
         finally:

@@ -18,7 +18,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import PathDefinitionError
@@ -67,6 +66,9 @@ def fit_arc_length(waypoints: FloatArray) -> ArcLengthFit:
     chords = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
     u_knots = np.concatenate([[0.0], np.cumsum(chords)])
     natural = [(2, np.zeros(d)), (3, np.zeros(d))]
+    # imported here: scipy.interpolate costs ~0.35 s, more than the rest of `import pathtrack`
+    from scipy.interpolate import make_interp_spline
+
     spline = make_interp_spline(u_knots, waypoints, k=5, bc_type=(natural, natural))
     u = _nodes(u_knots, np.full(K - 1, _START_PIECES))
     scale = float(np.max(np.abs(waypoints))) + u_knots[-1]
