@@ -44,8 +44,8 @@ from pathtrack.exceptions import PathDefinitionError, PathDomainError, ShapeErro
 from pathtrack.paths._arclength import fit_arc_length
 from pathtrack.paths._checks import as_floats
 from pathtrack.paths._frames import double_reflection, first_normal, rmf_data
+from pathtrack.paths._kernels import KernelCoordinates
 from pathtrack.paths._piecewise import PiecewisePolynomial, hermite_coefficients
-from pathtrack.paths.base import PathCoordinates
 from pathtrack.paths.line import check_extension
 from pathtrack.robot.spaces import OperationalSpace
 
@@ -103,7 +103,7 @@ def _descend(d2: list[float], k: int) -> int:
     return right if d2[right] <= d2[left] else left
 
 
-class FrenetCurve(PathCoordinates):
+class FrenetCurve(KernelCoordinates):
     """Path coordinates around a smooth arc-length curve through waypoints.
 
     Args:
@@ -211,43 +211,41 @@ class FrenetCurve(PathCoordinates):
         weights = np.array([1.0, values[0], values[1]])  # of c, n1, n2
         return weights @ self._evaluate(s, 0).reshape(3, 3)
 
-    def jacobian(self, p: FloatArray) -> FloatArray:
-        """Return ``J1 = [N, c' + N' x]``, shape ``(d, d)``: columns [-] and [-]."""
-        values = self._check(p)
-        s = values[-1]
+    def _jacobian_flat(self, p: list[float]) -> list[float]:
+        """``J1 = [N, c' + N' x]``, row-major; columns [-] and [-]."""
+        s = p[-1]
+        self.check_s(s)
         if self._d == 2:
             _, (tx, ty), (kx, ky) = self._evaluate(s, 2).tolist()
-            x = values[0]
-            return np.array([[-ty, tx - x * ky], [tx, ty + x * kx]])
-        B = self._evaluate(s, 1).reshape(2, 3, 3)
-        J = np.empty((3, 3))
-        J[:, :2] = B[0, 1:].T
-        J[:, 2] = np.array([1.0, values[0], values[1]]) @ B[1]
-        return J
+            x = p[0]
+            return [-ty, tx - x * ky, tx, ty + x * kx]
+        (c, a, b), (t, da, db) = self._evaluate(s, 1).reshape(2, 3, 3).tolist()
+        x0, x1 = p[0], p[1]
+        # columns n1, n2 and c' + n1' x0 + n2' x1
+        return [a[0], b[0], t[0] + x0 * da[0] + x1 * db[0],
+                a[1], b[1], t[1] + x0 * da[1] + x1 * db[1],
+                a[2], b[2], t[2] + x0 * da[2] + x1 * db[2]]
 
-    def drift(self, p: FloatArray, pd: FloatArray) -> FloatArray:
-        """Return ``J1dot @ pd = 2 N' xd sd + (c'' + N'' x) sd^2``, shape ``(d,)``, in [m/s^2].
+    def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
+        """``J1dot @ pd = 2 N' xd sd + (c'' + N'' x) sd^2``, in [m/s^2].
 
-        Args:
-            p: ``[x, s]``, shape ``(d,)``, in [m].
-            pd: ``[xd, sd]``, shape ``(d,)``, in [m/s].
+        ``p = [x, s]`` in [m]; ``pd = [xd, sd]`` in [m/s].
         """
-        values = self._check(p)
-        rates = as_floats(pd, self._d, "path velocity pd")
-        s, sd = values[-1], rates[-1]
+        s, sd = p[-1], pd[-1]
+        self.check_s(s)
         sd2 = sd * sd
         if self._d == 2:
             _, _, (kx, ky), (jx, jy) = self._evaluate(s, 3).tolist()
-            x, a = values[0], 2.0 * rates[0] * sd
-            return np.array([-a * ky + sd2 * (kx - x * jy), a * kx + sd2 * (ky + x * jx)])
+            x, a = p[0], 2.0 * pd[0] * sd
+            return [-a * ky + sd2 * (kx - x * jy), a * kx + sd2 * (ky + x * jx)]
         B = self._evaluate(s, 2)[1:].reshape(6, 3)  # rows c', n1', n2', c'', n1'', n2''
         a = 2.0 * sd
-        w = np.array([0.0, a * rates[0], a * rates[1], sd2, sd2 * values[0], sd2 * values[1]])
-        return w @ B
+        w = np.array([0.0, a * pd[0], a * pd[1], sd2, sd2 * p[0], sd2 * p[1]])
+        return w.dot(B).tolist()
 
     # ------------------------------------------------------------------ inverse
-    def to_path(self, y: FloatArray, s_hint: float | None = None) -> FloatArray:
-        """Return ``p = [x, s]`` (in [m]) of ``y``, on the branch nearest to ``s_hint``.
+    def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
+        """``p = [x, s]`` (in [m]) of ``y``, on the branch nearest to ``s_hint``.
 
         The initial guess is the sample where the distance to ``y`` reaches
         a local minimum going downhill from ``s_hint`` (so the previous branch
@@ -260,12 +258,11 @@ class FrenetCurve(PathCoordinates):
             PathDomainError: If ``s`` falls outside :attr:`s_domain` (beyond the
                 extensions), or the projection does not converge.
         """
-        y_list = as_floats(y, self._d, "operational point y")
-        y = np.array(y_list)
-        j = self._nearest_sample(y, s_hint)
-        s = self._project(y, y_list, j)
+        y_array = np.array(y)
+        j = self._nearest_sample(y_array, s_hint)
+        s = self._project(y_array, y, j)
         self.check_s(s)
-        return self._offsets(y_list, s)
+        return self._offsets(y, s)
 
     def _nearest_sample(self, y: FloatArray, s_hint: float | None) -> int:
         """Return the sample index to start the projection from.
@@ -342,12 +339,12 @@ class FrenetCurve(PathCoordinates):
         g = k0 * d0 + k1 * d1 + k2 * d2
         return g, m0 * d0 + m1 * d1 + m2 * d2 - (k0 * t0 + k1 * t1 + k2 * t2)
 
-    def _offsets(self, y: list[float], s: float) -> FloatArray:
+    def _offsets(self, y: list[float], s: float) -> list[float]:
         """Return ``[x, s]`` with ``y - c(s) = N(s) x`` (exact when ``y - c`` lies in span N)."""
         if self._d == 2:
             (cx, cy), (tx, ty) = self._evaluate(s, 1).tolist()
             x = (tx * (y[1] - cy) - ty * (y[0] - cx)) / (tx * tx + ty * ty)
-            return np.array([x, s])
+            return [x, s]
         v = self._evaluate(s, 0)[0].tolist()
         d = [y[0] - v[0], y[1] - v[1], y[2] - v[2]]
         a, b = v[3:6], v[6:9]
@@ -357,4 +354,4 @@ class FrenetCurve(PathCoordinates):
         ra = a[0] * d[0] + a[1] * d[1] + a[2] * d[2]
         rb = b[0] * d[0] + b[1] * d[1] + b[2] * d[2]
         det = aa * bb - ab * ab
-        return np.array([(bb * ra - ab * rb) / det, (aa * rb - ab * ra) / det, s])
+        return [(bb * ra - ab * rb) / det, (aa * rb - ab * ra) / det, s]
