@@ -18,13 +18,13 @@ import dataclasses
 import json
 import os
 import types
-import zipfile
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
+from pathtrack._npz import read_archive
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.exceptions import PathDomainError, PathtrackError, ShapeError
 
@@ -286,39 +286,11 @@ class PathProfile:
             FileNotFoundError: If there is no such file.
             ProfileFileError: If the file is not a saved profile.
         """
-        try:
-            data = np.load(path, allow_pickle=False)
-        except FileNotFoundError:
-            raise
-        except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
-            raise ProfileFileError(
-                f"{os.fspath(path)!r} is not a PathProfile .npz file: {exc}"
-            ) from exc
-        if not isinstance(data, np.lib.npyio.NpzFile):
-            raise ProfileFileError(
-                f"{os.fspath(path)!r} is not a PathProfile .npz file: it holds one array"
-            )
-        try:
-            contents = {key: data[key] for key in data.files}
-        except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
-            raise ProfileFileError(f"{os.fspath(path)!r} is a damaged .npz file: {exc}") from exc
-        finally:
-            data.close()
-        fmt = contents.get("format")
-        if fmt is None or str(fmt) != _FORMAT:
-            raise ProfileFileError(
-                f"{os.fspath(path)!r} is not a PathProfile file (keys: {sorted(contents)}; "
-                f"expected format = {_FORMAT!r})"
-            )
-        version = int(contents.get("version", -1))
-        if version != _VERSION:
-            raise ProfileFileError(
-                f"{os.fspath(path)!r} has PathProfile format version {version}, "
-                f"this pathtrack reads version {_VERSION}"
-            )
-        missing = [name for name in (*_ARRAYS, "metadata") if name not in contents]
-        if missing:
-            raise ProfileFileError(f"{os.fspath(path)!r} lacks the arrays {missing}")
+        contents = read_archive(
+            path, kind="PathProfile", writer="PathProfile.save", format_key="format",
+            format_value=_FORMAT, version_key="version", version=_VERSION,
+            required=(*_ARRAYS, "metadata"), error=ProfileFileError,
+        )
         try:
             metadata = json.loads(str(contents["metadata"]))
             return cls(**{name: contents[name] for name in _ARRAYS}, metadata=metadata)

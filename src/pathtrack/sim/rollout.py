@@ -15,18 +15,17 @@ not integrated: the run stops there.
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import math
 import os
 import warnings
-import zipfile
 from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from pathtrack._npz import read_archive
 from pathtrack.arrays import FloatArray
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.exceptions import PathtrackError, PathtrackWarning, ShapeError, SimulationDiverged
@@ -197,38 +196,14 @@ class Rollout:
                 another NPZ, a newer format version, missing fields).
             ShapeError: If its arrays have inconsistent shapes.
         """
-        with open(path, "rb") as stream:
-            raw = stream.read()
         where = repr(os.fspath(path))
-        try:
-            loaded = np.load(io.BytesIO(raw), allow_pickle=False)
-            if not isinstance(loaded, np.lib.npyio.NpzFile):
-                raise PathtrackError(
-                    f"{where} holds a single NumPy array, not a pathtrack rollout (an NPZ "
-                    "archive written by Rollout.save)"
-                )
-            with loaded as npz:
-                contents = {key: npz[key] for key in npz.files}
-        except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
-            raise PathtrackError(
-                f"{where} is not a pathtrack rollout file (expected an NPZ archive written "
-                f"by Rollout.save): {exc}"
-            ) from exc
-        if str(contents.get("format", "")) != ROLLOUT_FORMAT:
-            raise PathtrackError(
-                f"{where} is an NPZ archive but not a pathtrack rollout (no format = "
-                f"{ROLLOUT_FORMAT!r} entry; its keys: {sorted(contents)})"
-            )
-        version = int(contents.get("format_version", -1))
-        if version != ROLLOUT_FORMAT_VERSION:
-            raise PathtrackError(
-                f"{where} is rollout format version {version}; this pathtrack "
-                f"reads version {ROLLOUT_FORMAT_VERSION}"
-            )
-        required = (*_ARRAYS, "finished", "metadata", "diagnostic_names", "diagnostic_values")
-        missing = [key for key in required if key not in contents]
-        if missing:
-            raise PathtrackError(f"{where}: rollout file lacks the fields {missing}")
+        contents = read_archive(
+            path, kind="pathtrack rollout", writer="Rollout.save", format_key="format",
+            format_value=ROLLOUT_FORMAT, version_key="format_version",
+            version=ROLLOUT_FORMAT_VERSION,
+            required=(*_ARRAYS, "finished", "metadata", "diagnostic_names", "diagnostic_values"),
+            error=PathtrackError,
+        )
         names = [str(name) for name in contents["diagnostic_names"]]
         values = contents["diagnostic_values"]
         if values.ndim != 2 or values.shape[1] != len(names):
