@@ -1,9 +1,11 @@
-"""Shared machinery of the coordinate systems built around a circle in 3-D space.
+"""Shared machinery of the coordinate systems built around a circle.
 
-The circle has centre ``c``, radius ``r0`` and lies in the xy plane of the
-frame ``R`` (its axis is ``R``'s z axis). The path parameter is the polar angle
-measured from ``start_angle``: ``theta = start_angle + sigma s`` with
-``sigma = +1`` (counter-clockwise about the axis) or ``-1`` (clockwise).
+:class:`ArcCoordinates` holds what every such system shares, in the plane
+(:class:`~pathtrack.paths.PolarCircle`) or in 3-D space: the circle's checked
+parameters and ``s`` as a polar angle, ``theta = start_angle + sigma s`` with
+``sigma = +1`` (counter-clockwise about the axis) or ``-1`` (clockwise). In 3-D
+(:class:`CircleCoordinates`) the circle has centre ``c``, radius ``r0`` and lies
+in the xy plane of the frame ``R`` (its axis is ``R``'s z axis).
 """
 
 from __future__ import annotations
@@ -21,7 +23,43 @@ from pathtrack.paths._so3 import as_rotation
 from pathtrack.robot.spaces import OperationalSpace
 
 
-class CircleCoordinates(KernelCoordinates):
+class ArcCoordinates(KernelCoordinates):
+    """Base of the systems whose ``s`` is the polar angle about a circle's centre.
+
+    ``theta = start_angle + sigma s`` with ``sigma = +1`` (counter-clockwise) or
+    ``-1`` (clockwise); :meth:`_set_arc` checks and sets the circle's parameters.
+    """
+
+    s_unit = "rad"
+
+    def _set_arc(self, radius: float, s_range: tuple[float, float], start_angle: float,
+                 clockwise: bool, min_radius: float | None) -> None:
+        """Check and set ``radius``, ``s_range``, ``start_angle``, ``sigma``, ``min_radius``."""
+        radius = float(radius)
+        if not (math.isfinite(radius) and radius > 0):
+            raise PathDefinitionError(f"circle radius must be positive and finite, got {radius}")
+        self.radius = radius
+        s0, sf = (float(v) for v in s_range)
+        if not (math.isfinite(s0) and math.isfinite(sf) and s0 < sf):
+            raise PathDefinitionError(f"s_range must be finite with s0 < sf, got {s_range}")
+        self.s_range = (s0, sf)
+        start_angle = float(start_angle)
+        if not math.isfinite(start_angle):
+            raise PathDefinitionError(f"start_angle must be finite, got {start_angle}")
+        self.start_angle = start_angle
+        self.sigma = -1.0 if clockwise else 1.0
+        min_radius = radius / 10.0 if min_radius is None else float(min_radius)
+        if not 0.0 < min_radius < radius:
+            raise PathDefinitionError(
+                f"min_radius must be in (0, radius = {radius:g}) m, got {min_radius}"
+            )
+        self.min_radius = min_radius
+
+    def _theta(self, s: float) -> float:
+        return self.start_angle + self.sigma * s
+
+
+class CircleCoordinates(ArcCoordinates):
     """Base of :class:`CylindricalCircle` and :class:`SphericalCircle` (POSITION space).
 
     Args:
@@ -44,8 +82,6 @@ class CircleCoordinates(KernelCoordinates):
         sigma: ``+1.0`` counter-clockwise, ``-1.0`` clockwise.
     """
 
-    s_unit = "rad"
-
     def __init__(
         self,
         center: npt.ArrayLike,
@@ -59,35 +95,14 @@ class CircleCoordinates(KernelCoordinates):
     ) -> None:
         self.space = OperationalSpace.POSITION
         self.center = frozen(as_vector(center, 3, "circle center"))
-        radius = float(radius)
-        if not (math.isfinite(radius) and radius > 0):
-            raise PathDefinitionError(f"circle radius must be positive and finite, got {radius}")
-        self.radius = radius
+        self._set_arc(radius, s_range, start_angle, clockwise, min_radius)
         self.rotation = frozen(np.eye(3) if rotation is None else as_rotation(rotation, "rotation"))
-        s0, sf = (float(v) for v in s_range)
-        if not (math.isfinite(s0) and math.isfinite(sf) and s0 < sf):
-            raise PathDefinitionError(f"s_range must be finite with s0 < sf, got {s_range}")
-        self.s_range = (s0, sf)
-        start_angle = float(start_angle)
-        if not math.isfinite(start_angle):
-            raise PathDefinitionError(f"start_angle must be finite, got {start_angle}")
-        self.start_angle = start_angle
-        self.sigma = -1.0 if clockwise else 1.0
-        min_radius = radius / 10.0 if min_radius is None else float(min_radius)
-        if not 0.0 < min_radius < radius:
-            raise PathDefinitionError(
-                f"min_radius must be in (0, radius = {radius:g}) m, got {min_radius}"
-            )
-        self.min_radius = min_radius
-        self.x_desired = frozen([radius, 0.0])
+        self.x_desired = frozen([self.radius, 0.0])
         # Python copies of the (read-only) frame for the per-call scalar arithmetic
         self._center_list = self.center.tolist()
         self._rotation_rows = self.rotation.tolist()
 
     # ------------------------------------------------------------------ helpers
-    def _theta(self, s: float) -> float:
-        return self.start_angle + self.sigma * s
-
     def _to_local(self, y: list[float]) -> list[float]:
         """Return ``R^T (y - c)`` as three floats."""
         c0, c1, c2 = self._center_list

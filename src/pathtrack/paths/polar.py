@@ -13,13 +13,13 @@ import numpy as np
 import numpy.typing as npt
 
 from pathtrack.arrays import FloatArray, as_vector, frozen
-from pathtrack.exceptions import PathDefinitionError, PathDomainError
+from pathtrack.exceptions import PathDomainError
 from pathtrack.paths._angles import TWO_PI, nearest_branch
-from pathtrack.paths._kernels import KernelCoordinates
+from pathtrack.paths._circle import ArcCoordinates
 from pathtrack.robot.spaces import OperationalSpace
 
 
-class PolarCircle(KernelCoordinates):
+class PolarCircle(ArcCoordinates):
     """Polar path coordinates for a circle in the xy plane.
 
     Args:
@@ -33,8 +33,6 @@ class PolarCircle(KernelCoordinates):
             default ``radius / 10``.
     """
 
-    s_unit = "rad"
-
     def __init__(
         self,
         center: npt.ArrayLike,
@@ -47,21 +45,9 @@ class PolarCircle(KernelCoordinates):
     ) -> None:
         self.space = OperationalSpace.PLANAR
         self.center = frozen(as_vector(center, 2, "circle center"))
-        if not radius > 0:
-            raise PathDefinitionError(f"circle radius must be positive, got {radius}")
-        s0, sf = (float(v) for v in s_range)
-        if not s0 < sf:
-            raise PathDefinitionError(f"s_range must have s0 < sf, got {s_range}")
-        self.radius = float(radius)
+        self._set_arc(radius, s_range, start_angle, clockwise, min_radius)
         self.x_desired = frozen([self.radius])
-        self.s_range = (s0, sf)
-        self.start_angle = float(start_angle)
-        self.sigma = -1.0 if clockwise else 1.0
-        self.min_radius = self.radius / 10.0 if min_radius is None else float(min_radius)
         self._center_list = self.center.tolist()
-
-    def _theta(self, s: float) -> float:
-        return self.start_angle + self.sigma * s
 
     def _check_radius(self, r: float, s: float | None = None) -> None:
         if r < self.min_radius:
