@@ -35,7 +35,13 @@ def test_centre_is_rejected():
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"radius": -0.1}, "radius must be positive"), ({"s_range": (1.0, 0.0)}, "s0 < sf")],
+    [
+        ({"radius": -0.1}, "radius must be positive"),
+        ({"radius": float("inf")}, "positive and finite"),
+        ({"s_range": (1.0, 0.0)}, "s0 < sf"),
+        ({"start_angle": float("nan")}, "start_angle must be finite"),
+        ({"min_radius": 0.2}, r"min_radius must be in \(0, radius"),
+    ],
 )
 def test_bad_definitions(kwargs, match):
     args = {"center": [0.4, 0.0], "radius": 0.1} | kwargs
