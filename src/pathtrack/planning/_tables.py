@@ -152,22 +152,39 @@ def _node_rows(prob: _Problem) -> Rows:
     )
 
 
+def _lower_ends(
+    rows: Rows, hi: UpperEnd, rest_ok: np.ndarray, floor: FloatArray
+) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+    """Lower ends of the x ranges whose upper ends are ``hi``.
+
+    Where ``(x, u) = (0, 0)`` is admissible (``rest_ok``) the lower end is 0;
+    elsewhere it is solved for, not below ``floor``.
+
+    Returns:
+        ``x_lo`` (>= 0), ``empty`` (ranges with no admissible x, the upper end's
+        included) and the rows that set each lower end, shape ``(n, 3)``: the
+        pair and the w-only row, -1 where none.
+    """
+    n = hi.w.size
+    x_lo = np.zeros(n)
+    empty = hi.empty.copy()
+    pairs = np.full((n, 3), -1, dtype=np.intp)
+    need = np.flatnonzero(~rest_ok & ~empty)
+    if need.size:
+        lo = lower_end(rows.take(need), floor[need])
+        x_lo[need] = np.maximum(lo.w, 0.0)
+        empty[need] |= lo.empty | (lo.w > hi.w[need] * (1 + X_RTOL) + 1e-300)
+        pairs[need, :2] = lo.pair
+        pairs[need, 2] = lo.w_row
+    return x_lo, empty, pairs
+
+
 def _node_ranges(prob: _Problem) -> tuple[FloatArray, FloatArray]:
     """Admissible x interval per node, eq (14): (x_mvc_lo, x_mvc); raise where empty."""
     rows = _node_rows(prob)
     n = prob.N + 1
     hi = upper_end(rows)
-    # Where u = 0, x = 0 is admissible the lower end is 0; elsewhere solve for it.
-    x_lo = np.zeros(n)
-    empty = hi.empty.copy()
-    lo_pair = np.full((n, 3), -1, dtype=np.intp)
-    need = np.flatnonzero(~prob.rest_ok() & ~empty)
-    if need.size:
-        lo = lower_end(rows.take(need), np.zeros(need.size))
-        x_lo[need] = np.maximum(lo.w, 0.0)
-        empty[need] |= lo.empty | (lo.w > hi.w[need] * (1 + X_RTOL) + 1e-300)
-        lo_pair[need, :2] = lo.pair
-        lo_pair[need, 2] = lo.w_row
+    x_lo, empty, lo_pair = _lower_ends(rows, hi, prob.rest_ok(), np.zeros(n))
     if empty.any():
         i = int(np.flatnonzero(empty)[0])
         items = [(i, int(j)) for j in (*hi.pair[i], hi.w_row[i], *lo_pair[i])]
@@ -268,16 +285,7 @@ def _stages(prob: _Problem, x_mvc: FloatArray, x_mvc_lo: FloatArray) -> _Stages:
     hi = upper_end(rows, x_mvc[:-1])
     rest = prob.rest_ok()
     origin_ok = rest[:-1] & rest[1:]
-    x_lo = np.zeros(N)
-    empty = hi.empty.copy()
-    lo_pairs = np.full((N, 3), -1, dtype=np.intp)
-    need = np.flatnonzero(~origin_ok & ~empty)
-    if need.size:
-        lo = lower_end(rows.take(need), x_mvc_lo[:-1][need])
-        x_lo[need] = np.maximum(lo.w, 0.0)
-        empty[need] |= lo.empty | (lo.w > hi.w[need] * (1 + X_RTOL) + 1e-300)
-        lo_pairs[need, :2] = lo.pair
-        lo_pairs[need, 2] = lo.w_row
+    x_lo, empty, lo_pairs = _lower_ends(rows, hi, origin_ok, x_mvc_lo[:-1])
     if empty.any():
         i = int(np.flatnonzero(empty)[0])
         st_rows = [int(j) for j in (*hi.pair[i], *lo_pairs[i], hi.w_row[i]) if j >= 0]
