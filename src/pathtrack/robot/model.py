@@ -261,16 +261,11 @@ class RobotModel:
             The tool kinematics; the drift is Pinocchio's frame classical
             acceleration at zero joint acceleration.
         """
-        model, data, fid = self.model, self.data, self.tool_frame_id
-        pin.forwardKinematics(model, data, q, v, self._zero_v)
-        pin.computeJointJacobians(model, data)
-        placement = pin.updateFramePlacement(model, data, fid)
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
-        rows = _ROWS[space]
+        pin.forwardKinematics(self.model, self.data, q, v, self._zero_v)
+        pin.computeJointJacobians(self.model, self.data)
+        placement, J2, drift = self._tool_terms(space)
         # positional: cheaper than keywords; y, jacobian, drift, rotation
-        return ToolKinematics(_operational_point(placement, space), J6[rows], acc[rows],
-                              placement.rotation)
+        return ToolKinematics(_operational_point(placement, space), J2, drift, placement.rotation)
 
     def tool_dynamics(self, q: FloatArray, v: FloatArray, space: OperationalSpace) -> ToolDynamics:
         """Return :meth:`tool_kinematics`, :meth:`mass_matrix` and :meth:`bias` from one pass.
@@ -285,15 +280,21 @@ class RobotModel:
             v: Joint velocity, shape ``(nv,)``, in [rad/s].
             space: The operational space of ``y``, ``J2`` and the drift.
         """
-        model, data, fid = self.model, self.data, self.tool_frame_id
-        pin.computeAllTerms(model, data, q, v)  # kinematics at zero joint acceleration
-        placement = pin.updateFramePlacement(model, data, fid)
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        data = self.data
+        pin.computeAllTerms(self.model, data, q, v)  # kinematics at zero joint acceleration
+        placement, J2, drift = self._tool_terms(space)
         b = data.nle + self.friction @ v if self._has_friction else data.nle.copy()
+        return ToolDynamics(_operational_point(placement, space), J2, drift, data.M.copy(), b)
+
+    def _tool_terms(self, space: OperationalSpace) -> tuple[pin.SE3, FloatArray, FloatArray]:
+        """Return the tool placement, ``J2`` and ``J2dot v`` after a kinematics pass
+        (joint placements, velocities, accelerations at zero qdd, joint Jacobians)."""
+        model, data, fid = self.model, self.data, self.tool_frame_id
+        placement = pin.updateFramePlacement(model, data, fid)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
         rows = _ROWS[space]
-        return ToolDynamics(_operational_point(placement, space), J6[rows], acc[rows],
-                            data.M.copy(), b)
+        return placement, J6[rows], acc[rows]
 
     def operational_point(self, q: FloatArray, space: OperationalSpace) -> FloatArray:
         """Return the tool's operational point ``y(q)``, shape ``(space.point_size,)``."""
