@@ -158,10 +158,9 @@ class PathDynamics:
         kin = robot.tool_dynamics(q, v, self.space)
         # The coordinates' float kernels (PathCoordinates.frame and drift without their
         # input checks): y, p and pd come from the finite state checked above.
-        p_list = coords._path_floats(kin.y.tolist(), s_hint)
-        m = len(p_list)
+        p_list, J1 = coords._frame_floats(kin.y.tolist(), s_hint)
         p = np.array(p_list)
-        J1_inv = inv(np.array(coords._jacobian_flat(p_list)).reshape(m, m))
+        J1_inv = inv(J1)
         # ndarray.dot: the same product as @, with less per-call overhead at this size
         J = J1_inv.dot(kin.jacobian)  # (m, nv)
         H = self._inverse(J, p)

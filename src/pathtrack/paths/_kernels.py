@@ -62,9 +62,8 @@ class KernelCoordinates(PathCoordinates):
 
     def frame(self, y: FloatArray, s_hint: float | None = None) -> tuple[FloatArray, FloatArray]:
         """Return ``(p, J1)`` at ``y`` with one input check (see :meth:`PathCoordinates.frame`)."""
-        p = self._path_floats(self._point(y), s_hint)
-        m = len(p)
-        return np.array(p), np.array(self._jacobian_flat(p)).reshape(m, m)
+        p, J1 = self._frame_floats(self._point(y), s_hint)
+        return np.array(p), J1
 
     def _point(self, y: FloatArray) -> list[float]:
         return as_floats(y, self.space.point_size, "operational point y")

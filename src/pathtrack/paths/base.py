@@ -123,9 +123,10 @@ class PathCoordinates(abc.ABC):
     # ------------------------------------------------------------ float kernels
     # Unchecked versions of the contract on Python floats, for the package's hot
     # paths: composite systems (pose, heading) call their position system's, and
-    # PathDynamics calls ``_drift_floats``. The defaults go through the public
-    # methods; the shipped families (see ``_kernels.KernelCoordinates``) are
-    # written as these kernels, and their public methods check input and convert.
+    # PathDynamics calls ``_frame_floats`` and ``_drift_floats``. The defaults go
+    # through the public methods; the shipped families (see
+    # ``_kernels.KernelCoordinates``) are written as these kernels, and their
+    # public methods check input and convert.
     def _path_floats(self, y: list[float], s_hint: float | None) -> list[float]:
         """:meth:`to_path` on a list of floats (no shape or finiteness check)."""
         return self.to_path(np.array(y), s_hint).tolist()
@@ -137,6 +138,12 @@ class PathCoordinates(abc.ABC):
     def _drift_floats(self, p: list[float], pd: list[float]) -> list[float]:
         """:meth:`drift` on lists of floats."""
         return self.drift(np.array(p), np.array(pd)).tolist()
+
+    def _frame_floats(self, y: list[float], s_hint: float | None) -> tuple[list[float], FloatArray]:
+        """:meth:`frame` on a list of floats: ``p`` as floats, ``J1`` as an ``(m, m)`` array."""
+        p = self._path_floats(y, s_hint)
+        m = len(p)
+        return p, np.array(self._jacobian_flat(p)).reshape(m, m)
 
     # ------------------------------------------------------------------ helpers
     def path_point(self, s: float) -> FloatArray:
