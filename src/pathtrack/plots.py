@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -20,11 +21,21 @@ _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
+    fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=120)
     return path
+
+
+def _label(ax: Any, xlabel: str, ylabel: str, title: str) -> None:
+    """Axis labels, title, light grid and legend of a one-panel figure."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
 
 
 def plot_path(
@@ -54,12 +65,7 @@ def plot_path(
         trace = np.asarray(trace, dtype=float) * unit_scale
         ax.plot(trace[:, 0], trace[:, 1], color=_COLORS[k % len(_COLORS)], lw=1.2, label=name)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel(f"x [{unit}]")
-    ax.set_ylabel(f"y [{unit}]")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
+    _label(ax, f"x [{unit}]", f"y [{unit}]", title)
     return _save(fig, path)
 
 
@@ -95,12 +101,7 @@ def plot_path_velocity(
             top = max(top, float(finite.max()))
     if top > 0:
         ax.set_ylim(0, 1.6 * top)
-    ax.set_xlabel(f"s [{s_unit}]")
-    ax.set_ylabel(f"ds/dt [{s_unit}/s]")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
+    _label(ax, f"s [{s_unit}]", f"ds/dt [{s_unit}/s]", title)
     return _save(fig, path)
 
 
@@ -141,5 +142,4 @@ def plot_torques(
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title(title)
-    fig.tight_layout()
     return _save(fig, path)
