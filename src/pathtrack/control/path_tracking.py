@@ -199,21 +199,22 @@ class PathTrackingController(Controller):
         # The torque of eq (16), its largest excess over a limit relative to the limit
         # (<= 0 inside the box; NaN if tau is, as numpy's max gives) and tau clipped into
         # the box (round-off only).
-        tau = []
         excess = -math.inf
         clipped = []
+        b_tilde = ps.b_tilde.tolist()
         for r_i, sigma, b_i, t_min, t_max, w in zip(
-            r, sigmas, ps.b_tilde.tolist(), self._tau_min_list, self._tau_max_list,
+            r, sigmas, b_tilde, self._tau_min_list, self._tau_max_list,
             self._inv_limit_list, strict=True,
         ):
             t = r_i + sigma * sdd_a + b_i
-            tau.append(t)
             above, below = t - t_max, t_min - t
             e = (above if above >= below else below) * w
             if not e <= excess:  # also takes a NaN, which then sticks
                 excess = e if excess == excess else excess
             clipped.append(t_max if t > t_max else (t_min if t < t_min else t))
         if excess > 1e-9:
+            tau = [r_i + sigma * sdd_a + b_i for r_i, sigma, b_i in zip(r, sigmas, b_tilde,
+                                                                        strict=True)]
             raise SimulationDiverged(
                 f"controller torque {np.array(tau)} leaves the limits by {excess:.3g} "
                 f"(relative) at "

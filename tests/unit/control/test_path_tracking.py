@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pathtrack import SolverError, runs
+from pathtrack import SimulationDiverged, SolverError, runs
 from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import ControlStatus, PlantState
 from pathtrack.control.gains import TrackingGains
@@ -140,3 +140,17 @@ def test_gain_matrices_act_as_matrices_in_eq_20(coupled):
         np.testing.assert_allclose(pdd[:-1], expected, rtol=1e-7, atol=1e-6)
         checked += 1
     assert checked >= 8
+
+
+def test_a_torque_beyond_the_limits_is_an_error_not_a_clipped_command(paper, monkeypatch):
+    """If eq (22)'s interval were wrong, the step raises instead of clipping silently."""
+    dynamics, plan = paper
+    monkeypatch.setattr("pathtrack.control.path_tracking.interval_from_torques",
+                        lambda *args: (1e6, 1e6))
+    controller = PathTrackingController(dynamics, plan.profile, runs.DEFAULT_GAINS)
+    k = 100
+    state = PlantState(t=0.0, q=plan.joint_path.q[k],
+                       v=plan.joint_path.dq[k] * np.sqrt(plan.profile.x[k]))
+    controller.reset(state)
+    with pytest.raises(SimulationDiverged, match=r"controller torque \[.*\] leaves the limits"):
+        controller.compute(state)
