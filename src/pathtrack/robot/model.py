@@ -376,11 +376,12 @@ def _torque_limits(
     nv = model.nv
     tau_max = np.array(model.effortLimit, dtype=float).copy()
     tau_min = -tau_max
-    names = [model.names[j] for j in range(1, model.njoints)]
+    joints = [model.names[j] for j in range(1, model.njoints)]
+    dofs = dof_names(model)  # per velocity index
     if isinstance(torque_limits, Mapping):
         for joint, limit in torque_limits.items():
-            if joint not in names:
-                raise ModelError(f"joint {joint!r} not found; joints: {names}")
+            if joint not in joints:
+                raise ModelError(f"joint {joint!r} not found; joints: {joints}")
             j = model.getJointId(joint)
             if model.joints[j].nv != 1:
                 raise LimitsError(f"joint {joint!r} has {model.joints[j].nv} dofs; give an array")
@@ -392,7 +393,7 @@ def _torque_limits(
         if array.shape == (nv,):
             tau_min, tau_max = -np.abs(array), array.copy()
             if np.any(array <= 0):
-                bad = [names[k] if k < len(names) else k for k in np.flatnonzero(array <= 0)]
+                bad = [dofs[k] for k in np.flatnonzero(array <= 0)]
                 raise LimitsError(
                     f"torque limits must be positive, got {array.tolist()} (joints {bad}); "
                     "give |tau| limits in N m"
@@ -403,17 +404,16 @@ def _torque_limits(
             raise LimitsError(
                 f"torque limits must have shape ({nv},) or ({nv}, 2), got {array.shape}"
             )
-    dof_names = _dof_names(model)
     for k in range(nv):
         if not (np.isfinite(tau_max[k]) and np.isfinite(tau_min[k])) or tau_max[k] <= 0:
             raise LimitsError(
-                f"joint {dof_names[k]!r} has no usable torque limit (effort = {tau_max[k]:g}); "
+                f"joint {dofs[k]!r} has no usable torque limit (effort = {tau_max[k]:g}); "
                 "set a positive <limit effort=...> in the URDF or pass torque_limits="
-                f"{{{dof_names[k]!r}: value}}"
+                f"{{{dofs[k]!r}: value}}"
             )
         if not tau_min[k] < 0 < tau_max[k]:
             raise LimitsError(
-                f"joint {dof_names[k]!r}: torque limits [{tau_min[k]:g}, {tau_max[k]:g}] N m "
+                f"joint {dofs[k]!r}: torque limits [{tau_min[k]:g}, {tau_max[k]:g}] N m "
                 "must contain zero with tau_min < 0 < tau_max"
             )
     return frozen(tau_min), frozen(tau_max)
@@ -429,7 +429,8 @@ def _limit_pair(limit: float | tuple[float, float], joint: str) -> tuple[float, 
     return lo, hi
 
 
-def _dof_names(model: pin.Model) -> list[str]:
+def dof_names(model: pin.Model) -> list[str]:
+    """Return one name per joint velocity of ``model`` (``name[i]`` for multi-dof joints)."""
     names: list[str] = []
     for j in range(1, model.njoints):
         nv = model.joints[j].nv

@@ -41,7 +41,7 @@ import pinocchio as pin
 
 from pathtrack.arrays import FloatArray, as_vector, frozen
 from pathtrack.exceptions import ShapeError
-from pathtrack.robot.model import RobotModel
+from pathtrack.robot.model import RobotModel, dof_names
 from pathtrack.sim.disturbances import Disturbances
 
 DEFAULT_SUBSTEPS = 4
@@ -353,15 +353,6 @@ class Plant:
         kinetic = pin.computeKineticEnergy(self._model, self._data, q, v)
         potential = pin.computePotentialEnergy(self._model, self._data, q)
         return float(kinetic + potential)
-
-
-def dof_names(model: pin.Model) -> list[str]:
-    """Return one name per joint velocity of ``model`` (``name[i]`` for multi-dof joints)."""
-    names: list[str] = []
-    for j in range(1, model.njoints):
-        nv = model.joints[j].nv
-        names += [model.names[j]] if nv == 1 else [f"{model.names[j]}[{i}]" for i in range(nv)]
-    return names
 
 
 def _positive_dt(dt: float) -> float:
