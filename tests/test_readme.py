@@ -16,7 +16,7 @@ def test_quickstart_prints_the_numbers_in_its_comments(tmp_path):
     out = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, capture_output=True,
                          text=True, timeout=300, check=True).stdout
     assert "minimum time 0.7588 s" in out
-    assert "max path error 1.45 mm" in out
+    assert "max path error 0.014 mm" in out
     assert (tmp_path / "friction_run.npz").is_file()
 
 

@@ -40,7 +40,12 @@ from pathtrack.paths import (
     SphericalCircle,
     StraightLine,
 )
-from pathtrack.planning import MinTimePlanner, PathProfile, PlannerSettings  # noqa: E402
+from pathtrack.planning import (  # noqa: E402
+    MinTimePlanner,
+    PathProfile,
+    PlannerSettings,
+    UncertaintySet,
+)
 from pathtrack.robot import OperationalSpace, RobotModel, load_robot, robot_names
 
 __version__ = "0.1.0"
@@ -52,6 +57,7 @@ __all__ = [
     "PathProfile",
     "PathTrackingController",
     "PlannerSettings",
+    "UncertaintySet",
     "SpeedLaw",
     "TimeScalingController",
     "TrackingGains",

@@ -112,11 +112,10 @@ def load_run(path: str | os.PathLike[str]) -> SavedRun:
 def plan_experiment(experiment: Experiment) -> tuple[PathDynamics, Plan]:
     """Return the path dynamics and the nominal plan of an experiment (as ``demo`` plans)."""
     from pathtrack.dynamics import PathDynamics
-    from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+    from pathtrack.planning.planner import MinTimePlanner
 
     dynamics = PathDynamics(experiment.robot, experiment.coords)
-    settings = PlannerSettings(grid_points=experiment.planner.grid_points,
-                               torque_scale=experiment.planner.torque_scale)
+    settings = experiment.planner.planner_settings()
     plan = MinTimePlanner(dynamics, settings).plan(
         experiment.q_start, sd_start=experiment.planner.sd_start,
         sd_end=experiment.planner.sd_end)

@@ -1,7 +1,8 @@
 """Experiment files: the robot, the path, the planner and the run, in TOML.
 
 An experiment file has the tables ``[robot]``, ``[path]``, ``[start]``,
-``[planner]`` and, for tracking runs, ``[controller]``, ``[plant]`` and
+``[planner]`` (with an optional ``[planner.uncertainty]`` for a robust plan,
+see :func:`build_uncertainty`) and, for tracking runs, ``[controller]``, ``[plant]`` and
 ``[initial]``. Every key is checked: a misspelt key or a value of the wrong
 kind is a :class:`~pathtrack.exceptions.ConfigError` naming the table, the
 key and what is accepted. See ``src/pathtrack/experiments/*.toml``.
@@ -22,6 +23,8 @@ from pathtrack import paths
 from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import ConfigError, PathtrackError
 from pathtrack.paths.base import PathCoordinates
+from pathtrack.planning.planner import PlannerSettings as MinTimePlannerSettings
+from pathtrack.planning.uncertainty import UncertaintySet
 from pathtrack.robot import RobotModel, load_robot
 
 if sys.version_info >= (3, 11):
@@ -42,12 +45,15 @@ class PlannerSettings:
         sd_end: Path velocity at ``sf``.
         torque_scale: Plan with this fraction of the torque limits (a margin
             for the controller; 1 uses the full limits).
+        uncertainty: Plan for every model of this set (the
+            ``[planner.uncertainty]`` table), or None for the nominal model.
     """
 
     grid_points: int = 1000
     sd_start: float = 0.0
     sd_end: float = 0.0
     torque_scale: float = 1.0
+    uncertainty: UncertaintySet | None = None
 
     def __post_init__(self) -> None:
         if self.grid_points < 2:
@@ -56,6 +62,22 @@ class PlannerSettings:
             raise ConfigError(f"planner.torque_scale must be in (0, 1], got {self.torque_scale}")
         if self.sd_start < 0 or self.sd_end < 0:
             raise ConfigError("planner.sd_start and planner.sd_end must be >= 0")
+        if self.uncertainty is not None and not isinstance(self.uncertainty, UncertaintySet):
+            raise ConfigError(f"planner.uncertainty must be an UncertaintySet (a "
+                              f"[planner.uncertainty] table), got {self.uncertainty!r}")
+
+    def planner_settings(self, grid_points: int | None = None) -> MinTimePlannerSettings:
+        """Return the :class:`pathtrack.planning.PlannerSettings` these settings describe.
+
+        ``sd_start`` and ``sd_end`` are arguments of ``MinTimePlanner.plan``, not
+        settings: pass them there.
+
+        Args:
+            grid_points: Override of ``grid_points`` (e.g. from the command line).
+        """
+        return MinTimePlannerSettings(grid_points=grid_points or self.grid_points,
+                                      torque_scale=self.torque_scale,
+                                      uncertainty=self.uncertainty)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,6 +165,13 @@ def experiment_from_dict(
         q_start = robot.neutral()
     planner_table = _table(tables, "planner")
     _check_keys(planner_table, "planner", {f.name for f in dataclasses.fields(PlannerSettings)})
+    if "uncertainty" in planner_table:
+        planner_table["uncertainty"] = build_uncertainty(_table(planner_table, "uncertainty",
+                                                                where="planner.uncertainty"))
+        try:
+            planner_table["uncertainty"].check(robot)
+        except PathtrackError as exc:
+            raise ConfigError(f"[planner.uncertainty]: {exc}") from exc
     planner = PlannerSettings(**planner_table)
     return Experiment(
         name=str(tables.get("name", name)),
@@ -254,15 +283,65 @@ PATH_TYPES: dict[str, Callable[[dict[str, Any]], PathCoordinates]] = {
 }
 
 
+# ------------------------------------------------------------------ uncertainty
+UNCERTAINTY_KEYS = {
+    "mass_scale": "a pair [lo, hi] of mass factors [-]",
+    "payload": "a pair [lo, hi] of payload masses [kg]",
+    "payload_offset": "the payload's position [x, y, z] in the tool frame [m]",
+    "link_mass_scale": "one pair [lo, hi] of mass factors per joint, [[lo, hi], ...]",
+}
+
+
+def build_uncertainty(table: Mapping[str, Any]) -> UncertaintySet:
+    """Build an :class:`~pathtrack.planning.UncertaintySet` from a ``[planner.uncertainty]`` table.
+
+    Keys (all optional): ``mass_scale = [0.8, 1.3]``, ``payload = [0.0, 0.3]``
+    (kg), ``payload_offset = [x, y, z]`` (m, tool frame) and
+    ``link_mass_scale = [[lo, hi], ...]`` (one pair per joint).
+
+    Raises:
+        ConfigError: Unknown key, a value of the wrong kind, or an invalid set.
+    """
+    where = "[planner.uncertainty]"
+    _check_keys(table, "planner.uncertainty", set(UNCERTAINTY_KEYS))
+    kwargs: dict[str, Any] = {}
+    for key, size in (("mass_scale", 2), ("payload", 2), ("payload_offset", 3)):
+        if key in table:
+            kwargs[key] = _numbers(table[key], size, f"{where} {key}", UNCERTAINTY_KEYS[key])
+    if "link_mass_scale" in table:
+        value = table["link_mass_scale"]
+        what = f"{where} link_mass_scale"
+        if not isinstance(value, list) or not value:
+            raise ConfigError(f"{what} must be {UNCERTAINTY_KEYS['link_mass_scale']}, "
+                              f"got {value!r}")
+        kwargs["link_mass_scale"] = tuple(
+            _numbers(pair, 2, f"{what}[{j}]", "a pair [lo, hi] of mass factors [-]")
+            for j, pair in enumerate(value)
+        )
+    try:
+        return UncertaintySet(**kwargs)
+    except PathtrackError as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
+
+
+def _numbers(value: Any, size: int, what: str, expected: str) -> tuple[float, ...]:
+    is_number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)  # noqa: E731
+    if not (isinstance(value, list) and len(value) == size and all(map(is_number, value))):
+        raise ConfigError(f"{what} must be {expected} ({size} numbers), got {value!r}")
+    return tuple(float(v) for v in value)
+
+
 # ---------------------------------------------------------------------- helpers
-def _table(tables: Mapping[str, Any], key: str, *, required: bool = False) -> dict[str, Any]:
+def _table(
+    tables: Mapping[str, Any], key: str, *, required: bool = False, where: str | None = None
+) -> dict[str, Any]:
     if key not in tables:
         if required:
-            raise ConfigError(f"experiment needs a [{key}] table")
+            raise ConfigError(f"experiment needs a [{where or key}] table")
         return {}
     value = tables[key]
     if not isinstance(value, Mapping):
-        raise ConfigError(f"[{key}] must be a table, got {type(value).__name__}")
+        raise ConfigError(f"[{where or key}] must be a table, got {type(value).__name__}")
     return dict(value)
 
 

@@ -134,7 +134,7 @@ def make_controller(spec: RunSpec, dynamics: PathDynamics, plan: Plan) -> Contro
     factories: Mapping[ControllerKind, Callable[[], Controller]] = {
         ControllerKind.PROPOSED: lambda: PathTrackingController(
             dynamics, plan.profile, spec.gains, dt=spec.dt, speed_law=spec.speed_law,
-            solver=spec.solver),
+            solver=spec.solver, joint_path=plan.joint_path),
         ControllerKind.CONVENTIONAL: lambda: ComputedTorqueController(
             dynamics, plan.profile, spec.gains),
         ControllerKind.TIME_SCALING: lambda: TimeScalingController(

@@ -28,6 +28,20 @@ class ProfileLookup:
         self.s0, self.sf = self._s[0], self._s[-1]
         self.x_end = self._x[-1]
 
+    def node(self, s: float) -> int:
+        """Index of the segment that holds ``s`` (clamped to the grid)."""
+        return self._segment(s)[0]
+
+    def boundary(self, start: int) -> list[float]:
+        """``min(x_ctrl, x_mvc)`` at the nodes from ``start`` on."""
+        return [min(c, m) for c, m in zip(self._x_ctrl[start:], self._x_mvc[start:],
+                                          strict=True)]
+
+    def replace_boundary(self, start: int, x_ctrl: list[float], x_mvc: list[float]) -> None:
+        """Use a recomputed controllable boundary and admissible curve from node ``start``."""
+        self._x_ctrl[start:] = x_ctrl
+        self._x_mvc[start:] = x_mvc
+
     def _segment(self, s: float) -> tuple[int, float]:
         # min(max(s, s0), sf) and min(max(i, 0), last), written as comparisons (faster)
         if s < self.s0:

@@ -60,7 +60,7 @@ class ComputedTorqueController(Controller):
     def reset(self, state: PlantState) -> None:
         """Start the nominal time law at the state's time."""
         self._t0 = state.t
-        self._s_hint = None
+        self._s_hint = self._s0  # a run starts at the start of the path (a closed curve's s = 0)
 
     def compute(self, state: PlantState) -> ControlOutput:
         """Return the clipped computed torque for the measured state."""

@@ -26,6 +26,7 @@ import numpy as np
 
 from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
+from pathtrack.control.estimation import CorrectionSettings, ModelEstimator
 from pathtrack.control.gains import TrackingGains, gain_matrix
 from pathtrack.control.projection import (
     Projector,
@@ -33,9 +34,13 @@ from pathtrack.control.projection import (
     pull_inside,
     reachable_set,
 )
+from pathtrack.dynamics.joint_path import JointPath
 from pathtrack.dynamics.path_dynamics import PathDynamics
-from pathtrack.exceptions import SimulationDiverged, SolverError
+from pathtrack.exceptions import PathtrackError, SimulationDiverged, SolverError
+from pathtrack.planning.parametric import ParametricTorqueRows
+from pathtrack.planning.planner import interior_margin
 from pathtrack.planning.profile import PathProfile
+from pathtrack.planning.topp import controllable_boundary
 
 
 class SpeedLaw(enum.Enum):
@@ -87,6 +92,8 @@ class PathTrackingController(Controller):
         solver: str = "daqp",
         controllable_margin: float = 1e-3,
         integral_band: float = 5e-4,
+        correction: CorrectionSettings | None = None,
+        joint_path: JointPath | None = None,
     ) -> None:
         dim = dynamics.coords.dim - 1
         self.dynamics = dynamics
@@ -126,6 +133,21 @@ class PathTrackingController(Controller):
         self._ctrl_margin = 1.0 - controllable_margin
         self._s_brake = final_braking_start(profile)
         self._lookup = ProfileLookup(profile)
+        self.correction = correction if correction is not None else CorrectionSettings()
+        self._estimator: ModelEstimator | None = None
+        self._model = dynamics
+        self._rows: ParametricTorqueRows | None = None
+        if self.correction.enabled:
+            self._estimator = ModelEstimator(dynamics.robot, self.correction)
+            self._model = PathDynamics(self._estimator.robot, dynamics.coords,
+                                       cond_max=dynamics.cond_max)
+            if joint_path is not None:
+                self._rows = ParametricTorqueRows(dynamics.robot, joint_path)
+        self._previous: tuple | None = None
+        self._periods = 0
+        self._boundary_rows: tuple | None = None
+        self.boundary_recomputes = 0
+        self.boundary_failures = 0
 
     @property
     def name(self) -> str:
@@ -136,8 +158,18 @@ class PathTrackingController(Controller):
         """Forget the integral term and locate the arm on the path."""
         self._integral = [0.0] * len(self._integral)
         self._s_hint = None
+        self._lookup = ProfileLookup(self.profile)
+        self._previous = None
+        self._periods = 0
+        self._boundary_rows = None
+        self.boundary_recomputes = 0
+        self.boundary_failures = 0
+        if self._estimator is not None:
+            self._estimator.reset()
         y = self.dynamics.robot.operational_point(state.q, self.dynamics.space)
-        self._s_hint = float(self.dynamics.coords.to_path(y, None)[-1])
+        # a run starts at the start of the path: the hint s0 keeps a closed curve's start
+        # (also s = L) and an offset start beside a corner on the first lap's branch
+        self._s_hint = float(self.dynamics.coords.to_path(y, self._s0)[-1])
 
     def progress(self, s: float) -> float:
         """Return ``lambda`` of eq (25).
@@ -148,7 +180,10 @@ class PathTrackingController(Controller):
 
     def compute(self, state: PlantState) -> ControlOutput:
         """Return the joint torque for the measured state (steps 1-5 of the module doc)."""
-        ps = self.dynamics.state(state.q, state.v, self._s_hint)
+        estimator = self._estimator
+        if estimator is not None:
+            self._learn(state)
+        ps = self._model.state(state.q, state.v, self._s_hint)
         p, pd = ps.p.tolist(), ps.pd.tolist()
         s, sd = p[-1], pd[-1]
         self._s_hint = s
@@ -172,6 +207,17 @@ class PathTrackingController(Controller):
         lower, upper = ps.tau_lower, ps.tau_upper
         # Eq (22) on Python floats: r = M~x xdd, then tau = r + m~s sdd + b~ below.
         sigmas, lower_l, upper_l = m_s.tolist(), lower.tolist(), upper.tolist()
+        b_tilde = ps.b_tilde.tolist()
+        if estimator is not None and estimator.has_friction:
+            # the estimated friction joins b~ (eq 17) and shifts the torque box (eq 19)
+            v_list = state.v.tolist()
+            hs = ps.H[:, -1].tolist()
+            scale = self.correction.creep_speed / (max(map(abs, hs)) or 1.0)
+            friction = estimator.friction_torque(v_list, [h * scale for h in hs])
+            b_tilde = [b + f for b, f in zip(b_tilde, friction, strict=True)]
+            lower_l = [t - f for t, f in zip(lower_l, friction, strict=True)]
+            upper_l = [t - f for t, f in zip(upper_l, friction, strict=True)]
+            lower, upper = np.array(lower_l), np.array(upper_l)
         r = M_x.dot(xdd_c).tolist()
         lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
         status = ControlStatus.OK
@@ -201,7 +247,6 @@ class PathTrackingController(Controller):
         # the box (round-off only).
         excess = -math.inf
         clipped = []
-        b_tilde = ps.b_tilde.tolist()
         for r_i, sigma, b_i, t_min, t_max, w in zip(
             r, sigmas, b_tilde, self._tau_min_list, self._tau_max_list,
             self._inv_limit_list, strict=True,
@@ -222,9 +267,74 @@ class PathTrackingController(Controller):
             )
         if status is ControlStatus.OK and excess > -1e-9:
             status = ControlStatus.SATURATED
+        tau_out = np.array(clipped)
+        if estimator is not None:
+            self._previous = (state.q, state.v, tau_out)
         return ControlOutput._trusted(
-            np.array(clipped), status, lam, {"s": s, "sd": sd, "sdd": sdd_a, "qp_time": qp_time}
+            tau_out, status, lam, {"s": s, "sd": sd, "sdd": sdd_a, "qp_time": qp_time}
         )
+
+    # ------------------------------------------------------------ model correction
+    def _learn(self, state: PlantState) -> None:
+        """Feed the last period to the estimator; solve and recompute the boundary when due."""
+        previous = self._previous
+        if previous is None:
+            return
+        estimator = self._estimator
+        q0, v0, tau0 = previous
+        estimator.observe(q0, v0, tau0, state.q, state.v, self.dt)
+        self._periods += 1
+        settings = self.correction
+        if self._periods % settings.update_every == 0:
+            estimator.update()
+        if self._rows is not None and self._periods % settings.boundary_every == 0:
+            self._refresh_boundary(self._s_hint if self._s_hint is not None else self._s0)
+
+    def _refresh_boundary(self, s: float) -> None:
+        """Recompute the controllable boundary from the segment of ``s`` to the end on the
+        estimated model (the torque rows are linear in its parameters), when the rows
+        moved by more than ``boundary_tolerance`` of a torque limit since the last time."""
+        estimator, rows, lookup = self._estimator, self._rows, self._lookup
+        start = lookup.node(s)
+        x_ref = lookup.boundary(start)
+        coulomb = estimator.coulomb if estimator.has_friction else None
+        viscous = estimator.viscous if estimator.has_friction else None
+        a, b, c = rows.coefficients(
+            estimator.inertial_parameters(), start=start, coulomb=coulomb, viscous=viscous,
+            sd_ref=np.sqrt(np.maximum(x_ref, 0.0)),
+        )
+        profile = self.profile
+        x_nom = profile.x[start:]
+        u_nom = profile.u[start:]
+        last = self._boundary_rows
+        if last is not None and start >= last[0]:
+            offset = start - last[0]
+            # the rows' change along the nominal motion, per segment's left node
+            change = (np.abs(a[:-1] - last[1][offset:-1]) * np.abs(u_nom)[:, None]
+                      + np.abs(b[:-1] - last[2][offset:-1]) * x_nom[:-1, None]
+                      + np.abs(c[:-1] - last[3][offset:-1]))
+            if float(np.max(change * self._inv_limit)) <= self.correction.boundary_tolerance:
+                return
+        elif estimator.samples == 0:
+            return
+        try:
+            margin = interior_margin(profile.s[start:], a, b, c, u_nom, x_nom) \
+                if start < profile.n_segments - 1 else 0.0
+            reserve = self.correction.torque_reserve / self._inv_limit
+            inequalities = rows.inequalities(a, b, c, self._tau_min, self._tau_max,
+                                             margin + reserve)
+            x_ctrl, x_mvc = controllable_boundary(profile.s[start:], inequalities,
+                                                  sd_end=math.sqrt(lookup.x_end))
+        except PathtrackError as exc:
+            self.boundary_failures += 1
+            self.last_boundary_error = str(exc)
+            return
+        if profile.metadata.get("has_x_max"):  # velocity limits the rows above do not hold
+            x_mvc = np.minimum(x_mvc, profile.x_mvc[start:])
+            x_ctrl = np.minimum(x_ctrl, profile.x_ctrl[start:])
+        lookup.replace_boundary(start, x_ctrl.tolist(), x_mvc.tolist())
+        self._boundary_rows = (start, a, b, c)
+        self.boundary_recomputes += 1
 
     def _sdd(self, s: float, sd: float, lo: float, hi: float) -> float:
         """Eq (23) (see :func:`sdd_command`), capped by the controllable boundary,

@@ -76,7 +76,7 @@ class TimeScalingController(Controller):
         """Start the reference at the beginning of the path with the plan's start velocity."""
         self._s_r = self._s0
         self._sd_r = float(self.profile.sd(self._s0))
-        self._s_hint = None
+        self._s_hint = self._s0  # a run starts at the start of the path (a closed curve's s = 0)
 
     def compute(self, state: PlantState) -> ControlOutput:
         """Return the joint torque and advance the reference by one period."""

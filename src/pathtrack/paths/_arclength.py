@@ -2,8 +2,10 @@
 
 The waypoints are interpolated over chord length ``u`` by a quintic spline with
 zero second and third derivatives at both ends (so the curve joins straight
-extensions C^3-smoothly). The arc length ``s(u)`` comes from Gauss-Legendre
-quadrature and the derivatives of ``u(s)`` from ``du/ds = 1 / g``, ``g = |c_u|``:
+extensions C^3-smoothly), or, for a closed curve, by a periodic quintic spline
+through the waypoints and back to the first one (C^4 across the seam). The arc
+length ``s(u)`` comes from Gauss-Legendre quadrature and the derivatives of
+``u(s)`` from ``du/ds = 1 / g``, ``g = |c_u|``:
 
 .. math::
     u' = 1/g, \\quad u'' = -g_u / g^3, \\quad u''' = -g_{uu} / g^4 + 3 g_u^2 / g^5,
@@ -52,16 +54,24 @@ class ArcLengthFit(NamedTuple):
     s_waypoints: FloatArray
 
 
-def fit_arc_length(waypoints: FloatArray) -> ArcLengthFit:
+def fit_arc_length(waypoints: FloatArray, closed: bool = False) -> ArcLengthFit:
     """Return the arc-length curve through ``waypoints`` (shape ``(K, d)``, already checked).
 
     Pieces whose speed misses :data:`SPEED_TOL` are halved (in ``u``) until
     they meet it.
 
+    With ``closed``, the curve runs on from the last waypoint back to the first
+    (which must not be repeated) as a periodic spline: the last node is the
+    first one again, ``s_nodes[-1]`` is the loop length, and the derivatives at
+    the last node are set equal to those at the first, so the Hermite pieces
+    join exactly across the seam. ``s_waypoints`` keeps shape ``(K,)``.
+
     Raises:
         PathDefinitionError: If the spline nearly stops (a cusp: the waypoints
             double back on themselves) or turns too sharply to re-parameterise.
     """
+    if closed:  # interpolate the loop back to the first waypoint
+        waypoints = np.concatenate([waypoints, waypoints[:1]])
     K, d = waypoints.shape
     chords = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
     u_knots = np.concatenate([[0.0], np.cumsum(chords)])
@@ -69,13 +79,16 @@ def fit_arc_length(waypoints: FloatArray) -> ArcLengthFit:
     # imported here: scipy.interpolate costs ~0.35 s, more than the rest of `import pathtrack`
     from scipy.interpolate import make_interp_spline
 
-    spline = make_interp_spline(u_knots, waypoints, k=5, bc_type=(natural, natural))
+    bc_type = "periodic" if closed else (natural, natural)
+    spline = make_interp_spline(u_knots, waypoints, k=5, bc_type=bc_type)
     u = _nodes(u_knots, np.full(K - 1, _START_PIECES))
     scale = float(np.max(np.abs(waypoints))) + u_knots[-1]
     for _ in range(_MAX_ROUNDS):
         h = _arc_lengths(spline, u)  # (M-1,), not diff(s_nodes): exact to 1e-16 relative
         s_nodes = np.concatenate([[0.0], np.cumsum(h)])
         derivs = _arc_length_derivatives(spline, u)  # (4, M, d)
+        if closed:  # equal up to rounding already: make the seam exact
+            derivs[:, -1] = derivs[:, 0]
         coef = hermite_coefficients(h, derivs[:, :-1], derivs[:, 1:])  # (M-1, 8, d)
         err = _speed_error(coef, h)
         # Below ~eps |c| / h the error is rounding in the end values: halving cannot help.
@@ -93,6 +106,8 @@ def fit_arc_length(waypoints: FloatArray) -> ArcLengthFit:
             "more evenly"
         )
     s_waypoints = s_nodes[np.searchsorted(u, u_knots)]
+    if closed:
+        s_waypoints = s_waypoints[:-1]  # the return to the first waypoint is s = L
     return ArcLengthFit(s_nodes, derivs, coef, s_waypoints)
 
 

@@ -1,4 +1,4 @@
-"""Normal frames of curves: a deterministic first normal and rotation-minimising frames."""
+"""Normal frames of curves: a deterministic first normal, rotation-minimising frames, twists."""
 
 from __future__ import annotations
 
@@ -93,3 +93,29 @@ def rmf_data(normals: FloatArray, derivs: FloatArray) -> FloatArray:
     k2 = np.sum(c2 * normals, axis=1)[:, None]
     k3 = np.sum(c3 * normals, axis=1)[:, None]
     return np.stack([normals, -k2 * t, -k3 * t - k2 * c2])
+
+
+def twist(
+    a: FloatArray, b: FloatArray, s: FloatArray, rate: float
+) -> tuple[FloatArray, FloatArray]:
+    """Turn a normal pair about the tangent by ``theta(s) = rate * s``, with the derivatives.
+
+    ``n1 = cos(theta) a + sin(theta) b`` and ``n2 = -sin(theta) a + cos(theta) b``;
+    a closed curve's frame is made periodic this way (its holonomy spread evenly).
+
+    Args:
+        a: ``n1, n1', n1''`` at the nodes, shape ``(3, M, 3)``, in [-], [1/m], [1/m^2].
+        b: ``n2, n2', n2''`` there, shape ``(3, M, 3)``.
+        s: The nodes, shape ``(M,)``, in [m].
+        rate: ``theta'``, in [rad/m].
+
+    Returns:
+        The turned ``n1, n1', n1''`` and ``n2, n2', n2''``, each shape ``(3, M, 3)``.
+    """
+    theta = rate * s[None, :, None]
+    C, S = np.cos(theta), np.sin(theta)
+    P, Q = C * a + S * b, C * b - S * a  # (3, M, 3): the turned rows, before the chain terms
+    w = rate
+    n1 = np.stack([P[0], P[1] + w * Q[0], P[2] + 2.0 * w * Q[1] - w * w * P[0]])
+    n2 = np.stack([Q[0], Q[1] - w * P[0], Q[2] - 2.0 * w * P[1] - w * w * Q[0]])
+    return n1, n2

@@ -27,6 +27,27 @@ on ``det[n1, n2, y - c(s)] = 0``). Beyond its ends the curve continues straight
 along its end tangents, C^3-smoothly (the end curvature is zero), up to
 ``extension``.
 
+Closed curves (``closed=True``): the spline is periodic (the waypoints, then
+back to the first one), so ``c``, ``c'``, ``c''``, ``c'''`` and the normals are
+continuous across the seam ``s = 0 = L``; ``s_range = (0, L)`` is one lap, and
+the coordinates are defined for every ``s`` (``s_domain = (-inf, inf)``, ``s``
+taken modulo ``L``), so laps can follow one another. In 3-D the
+rotation-minimising frame does not close by itself: after one lap it has turned
+by :attr:`FrenetCurve.closing_angle` about the tangent (its holonomy). The normals
+are turned back by ``-closing_angle * s / L`` (a constant twist rate, so
+``n1' . n2 = -closing_angle / L``), which makes the frame periodic and
+C^2 across the seam.
+
+Branches: :meth:`FrenetCurve.to_path` with a hint follows the branch of the
+hint (downhill in distance from it), so ``s`` stays continuous near a
+self-approach, a self-crossing or the seam of a closed curve (near the end of a
+lap ``s`` goes on past ``L`` instead of jumping to 0). Without a hint, the
+nearest point of the whole curve wins, and among equally near ones (within
+``1e-9`` of the curve's size: a self-crossing, the start of a curve whose last
+waypoint repeats its first) the smallest ``s``; a closed curve returns ``s`` in
+``[0, L)`` (a branch within ``1e-9 L`` below 0 counts as 0, so the start point
+maps to ``s = 0``, not ``L``).
+
 The coordinates are one-to-one only within the radius of curvature of the
 curve: keep ``|x| < 1 / max_curvature``.
 """
@@ -43,7 +64,7 @@ from pathtrack.arrays import FloatArray, frozen
 from pathtrack.exceptions import PathDefinitionError, PathDomainError, ShapeError
 from pathtrack.paths._arclength import fit_arc_length
 from pathtrack.paths._checks import as_floats
-from pathtrack.paths._frames import double_reflection, first_normal, rmf_data
+from pathtrack.paths._frames import double_reflection, first_normal, rmf_data, twist
 from pathtrack.paths._kernels import KernelCoordinates
 from pathtrack.paths._piecewise import PiecewisePolynomial, hermite_coefficients
 from pathtrack.paths.line import check_extension
@@ -51,25 +72,37 @@ from pathtrack.robot.spaces import OperationalSpace
 
 _MAX_NEWTON = 60
 _WINDOW = 12  # samples on each side of the hint searched at once by to_path
+_TIE = 1e-9  # relative: equally near branches (no hint), and the seam tolerance below s = 0
 
 
 def _normal_coefficients(
-    s_nodes: FloatArray, derivs: FloatArray, normal: npt.ArrayLike | None
-) -> FloatArray:
+    s_nodes: FloatArray, derivs: FloatArray, normal: npt.ArrayLike | None, closed: bool
+) -> tuple[FloatArray, float]:
     """Return quintic Hermite pieces of the rotation-minimising normals ``n1, n2``.
+
+    For a closed curve the frame is made periodic: the closing angle ``phi``
+    (the frame's turn about the tangent after one lap) is undone by turning the
+    normals by ``-phi s / L`` (see :func:`~pathtrack.paths._frames.twist`).
 
     Returns:
         Coefficients of ``(s - s_i)^k`` for the columns ``n1, n2``, shape
-        ``(M-1, 8, 6)`` (degree 5, padded with zeros like the septic curve pieces).
+        ``(M-1, 8, 6)`` (degree 5, padded with zeros like the septic curve pieces),
+        and the closing angle ``phi`` in [rad] (0.0 for an open curve).
     """
     n1 = double_reflection(derivs[0], derivs[1], first_normal(derivs[1, 0], normal))
     n2 = np.cross(derivs[1], n1)
-    data = np.concatenate([rmf_data(n1, derivs), rmf_data(n2, derivs)], axis=2)  # (3, M, 6)
+    a, b = rmf_data(n1, derivs), rmf_data(n2, derivs)  # (3, M, 3) each
+    angle = 0.0
+    if closed:  # the last node is the first again, with the same tangent
+        angle = math.atan2(float(n1[-1] @ n2[0]), float(n1[-1] @ n1[0]))
+        a, b = twist(a, b, s_nodes, -angle / float(s_nodes[-1]))
+        a[:, -1], b[:, -1] = a[:, 0], b[:, 0]  # equal up to rounding: make the seam exact
+    data = np.concatenate([a, b], axis=2)  # (3, M, 6)
     coef = hermite_coefficients(np.diff(s_nodes), data[:, :-1], data[:, 1:])  # (M-1, 6, 6)
-    return np.concatenate([coef, np.zeros((len(coef), 2, 6))], axis=1)
+    return np.concatenate([coef, np.zeros((len(coef), 2, 6))], axis=1), angle
 
 
-def _check_waypoints(waypoints: npt.ArrayLike) -> FloatArray:
+def _check_waypoints(waypoints: npt.ArrayLike, closed: bool) -> FloatArray:
     W = np.array(waypoints, dtype=float)
     if W.ndim != 2 or W.shape[1] not in (2, 3):
         raise ShapeError(f"waypoints must have shape (K, 2) or (K, 3), got shape {W.shape}")
@@ -78,13 +111,23 @@ def _check_waypoints(waypoints: npt.ArrayLike) -> FloatArray:
     if not np.all(np.isfinite(W)):
         k = int(np.argmax(~np.all(np.isfinite(W), axis=1)))
         raise PathDefinitionError(f"waypoints must be finite, got waypoint {k} = {W[k].tolist()}")
-    chords = np.linalg.norm(np.diff(W, axis=0), axis=1)
+    if closed:
+        total = float(np.sum(np.linalg.norm(np.diff(W, axis=0), axis=1)))
+        if np.linalg.norm(W[-1] - W[0]) <= 1e-9 * total:
+            W = W[:-1]  # the return to the first waypoint, given explicitly: the loop adds it
+        if W.shape[0] < 3:
+            raise PathDefinitionError(
+                f"a closed curve needs at least 3 distinct waypoints, got {W.shape[0]} "
+                "(do not repeat the first one at the end)"
+            )
+    loop = np.concatenate([W, W[:1]]) if closed else W
+    chords = np.linalg.norm(np.diff(loop, axis=0), axis=1)
     tiny = 1e-9 * float(np.sum(chords))
     if not np.all(chords > tiny):
         k = int(np.argmax(chords <= tiny))
         raise PathDefinitionError(
-            f"consecutive waypoints {k} and {k + 1} coincide ({W[k].tolist()}, distance "
-            f"{chords[k]:.3g} m); remove the repeated point"
+            f"consecutive waypoints {k} and {(k + 1) % len(W)} coincide ({W[k].tolist()}, "
+            f"distance {chords[k]:.3g} m); remove the repeated point"
         )
     return W
 
@@ -109,24 +152,38 @@ class FrenetCurve(KernelCoordinates):
     Args:
         waypoints: Points the curve passes through, in order, shape ``(K, 2)``
             (PLANAR space) or ``(K, 3)`` (POSITION), ``K >= 2``, in [m].
-            Consecutive waypoints must differ.
-        extension: How far beyond each end the coordinates stay defined (the
-            curve continues straight along its end tangent), in [m];
-            ``s_domain = (-extension, L + extension)``. Default 10 % of ``L``.
+            Consecutive waypoints must differ. Closed curves: ``K >= 3``, and
+            the first waypoint is not repeated at the end (if it is, the
+            duplicate is dropped).
+        extension: Open curves only: how far beyond each end the coordinates
+            stay defined (the curve continues straight along its end tangent),
+            in [m]; ``s_domain = (-extension, L + extension)``. Default 10 % of ``L``.
         normal: 3-D only: direction of ``n1`` at ``s = 0``, shape ``(3,)`` (its
             component along the tangent is removed); default the world axis least
             aligned with the first tangent.
+        closed: Make a loop: a periodic spline through the waypoints and back to
+            the first one, continuous with its derivatives across ``s = 0 = L``;
+            ``s_range = (0, L)`` is one lap of length ``L`` and ``s`` may run on
+            past it (``s_domain = (-inf, inf)``, ``s`` taken modulo ``L``).
 
     Attributes:
-        waypoints: Shape ``(K, d)``, read-only.
+        waypoints: Shape ``(K, d)``, read-only (without a repeated first waypoint).
         s_waypoints: Arc length at each waypoint, shape ``(K,)``, in [m], read-only.
-        extension: In [m].
+        extension: In [m]; 0.0 for closed curves (they have no ends).
+        closed: Whether the curve is a loop.
+        closing_angle: 3-D closed curves: the angle by which the
+            rotation-minimising frame has turned about the tangent after one lap
+            (its holonomy), in [rad], in ``[-pi, pi]``. The normals are turned
+            back by ``-closing_angle * s / L`` so that the frame closes (then
+            ``n1' . n2 = -closing_angle / L``, not 0). 0.0 otherwise.
         max_curvature: Largest curvature ``|c''|`` at the pieces' nodes, in [1/m]:
             offsets beyond ``1 / max_curvature`` may project onto another point.
 
     Example:
         >>> curve = FrenetCurve([[0.3, 0.0], [0.4, 0.1], [0.5, 0.0], [0.6, -0.1]])
         >>> p = curve.to_path([0.45, 0.08], s_hint=0.1)   # [lateral offset, arc length]
+        >>> loop = FrenetCurve([[0.5, 0.0], [0.4, 0.1], [0.3, 0.0], [0.4, -0.1]], closed=True)
+        >>> p = loop.to_path([0.5, 0.0])                  # the start: s = 0, not L
     """
 
     s_unit = "m"
@@ -137,18 +194,28 @@ class FrenetCurve(KernelCoordinates):
         *,
         extension: float | None = None,
         normal: npt.ArrayLike | None = None,
+        closed: bool = False,
     ) -> None:
-        W = _check_waypoints(waypoints)
+        closed = bool(closed)
+        W = _check_waypoints(waypoints, closed)
         d = W.shape[1]
         if d == 2 and normal is not None:
             raise PathDefinitionError("normal is only used by 3-D curves; got 2-D waypoints")
+        if closed and extension is not None:
+            raise PathDefinitionError(
+                f"extension is only used by open curves (got extension={extension} with "
+                "closed=True): a closed curve has no ends, its s runs on modulo its length"
+            )
         self.space = OperationalSpace.PLANAR if d == 2 else OperationalSpace.POSITION
-        fit = fit_arc_length(W)
+        fit = fit_arc_length(W, closed)
         s_nodes, derivs = fit.s_nodes, fit.derivatives
         L = float(s_nodes[-1])
         coef = fit.coefficients  # (M-1, 8, d)
+        self.closing_angle = 0.0
         if d == 3:  # append the normals n1, n2: (M-1, 8, 9)
-            coef = np.concatenate([coef, _normal_coefficients(s_nodes, derivs, normal)], axis=2)
+            normals, self.closing_angle = _normal_coefficients(s_nodes, derivs, normal, closed)
+            coef = np.concatenate([coef, normals], axis=2)
+        self.closed = closed
         self._pp = PiecewisePolynomial(s_nodes, coef, max_derivative=3)
         self._cols = coef.shape[2]
         self._ends = [self._end_line(0.0), self._end_line(L)]
@@ -157,13 +224,17 @@ class FrenetCurve(KernelCoordinates):
         self.waypoints = frozen(W)
         self.s_waypoints = frozen(fit.s_waypoints)
         self.s_range = (0.0, L)
-        self.extension = check_extension(extension, L)
-        self.s_domain = (-self.extension, L + self.extension)
+        self.extension = 0.0 if closed else check_extension(extension, L)
+        self.s_domain = (-math.inf, math.inf) if closed else (-self.extension, L + self.extension)
         self.x_desired = frozen(np.zeros(d - 1))
         self._length = L
         self._d = d
         self._scale = L + float(np.max(np.abs(W)))  # sets the Newton tolerance
+        if closed:
+            self._set_loop_samples(s_nodes, derivs)
+            return
         # Samples for the initial guess of to_path: the nodes plus the extensions.
+        self._first_sample, self._stop_sample = 0, None  # no-hint search: all samples
         n_ext = 0 if self.extension == 0.0 else 8
         head = np.linspace(-self.extension, 0.0, n_ext, endpoint=False)
         tail = L + np.linspace(self.extension, 0.0, n_ext, endpoint=False)[::-1]
@@ -175,6 +246,21 @@ class FrenetCurve(KernelCoordinates):
         self._sample_t = np.concatenate(
             [np.tile(t0, (n_ext, 1)), derivs[1], np.tile(tf, (n_ext, 1))]
         )
+        self._spacing = float(np.max(np.diff(self._sample_list)))
+
+    def _set_loop_samples(self, s_nodes: FloatArray, derivs: FloatArray) -> None:
+        """Set the samples of a closed curve: its nodes over three laps, ``s`` in ``[-L, 2 L]``.
+
+        A hint is taken modulo ``L`` into the middle lap, so the downhill walk of
+        :meth:`_nearest_sample` crosses the seam either way without wrapping indices.
+        """
+        L, n = self._length, len(s_nodes) - 1  # node n is node 0 again
+        laps = np.array([-L, 0.0, L])
+        self._sample_list = np.append((laps[:, None] + s_nodes[None, :-1]).ravel(), 2 * L).tolist()
+        self._sample_c = np.concatenate([np.tile(derivs[0, :-1], (3, 1)), derivs[0, :1]])
+        self._sample_t = np.concatenate([np.tile(derivs[1, :-1], (3, 1)), derivs[1, :1]])
+        self._first_sample, self._stop_sample = n, 2 * n  # no-hint search: the middle lap
+        self._spacing = float(np.max(np.diff(s_nodes)))
 
     def _end_line(self, s_end: float) -> tuple[float, FloatArray, FloatArray]:
         """Return ``(s_end, row, slope)``: the straight continuation beyond an end."""
@@ -188,6 +274,8 @@ class FrenetCurve(KernelCoordinates):
         """Return rows ``0 .. nder`` of ``d^k/ds^k [c, (n1, n2)]``, shape ``(nder + 1, cols)``."""
         if 0.0 <= s <= self._length:
             return self._pp.evaluate(s, nder)
+        if self.closed:  # periodic: s modulo L (the pieces join exactly at the seam)
+            return self._pp.evaluate(s - self._length * math.floor(s / self._length), nder)
         s_end, value, slope = self._ends[0 if s < 0.0 else 1]
         out = np.zeros((nder + 1, self._cols))
         out[0] = value + (s - s_end) * slope
@@ -249,33 +337,85 @@ class FrenetCurve(KernelCoordinates):
 
         The initial guess is the sample where the distance to ``y`` reaches
         a local minimum going downhill from ``s_hint`` (so the previous branch
-        wins near a self-approach, and a stale hint walks along the curve), or
-        the nearest sample of the whole curve without a hint. A safeguarded
-        Newton iteration then solves ``y - c(s) in span N(s)``, and ``x``
-        follows from ``y - c = N x``.
+        wins near a self-approach, and a stale hint walks along the curve). A
+        safeguarded Newton iteration then solves ``y - c(s) in span N(s)``, and
+        ``x`` follows from ``y - c = N x``. On a closed curve the hint is taken
+        modulo ``L`` and its lap added back, so ``s`` is continuous across the
+        seam (it runs past ``L`` at the end of a lap). Without a hint, see
+        :meth:`_nearest_branch`.
 
         Raises:
             PathDomainError: If ``s`` falls outside :attr:`s_domain` (beyond the
                 extensions), or the projection does not converge.
         """
         y_array = np.array(y)
-        j = self._nearest_sample(y_array, s_hint)
-        s = self._project(y_array, y, j)
+        if s_hint is None:
+            s = self._nearest_branch(y_array, y)
+        else:
+            lap = 0.0
+            if self.closed:
+                if not math.isfinite(s_hint):
+                    raise PathDomainError(
+                        f"s_hint must be finite, got {s_hint}: pass the previous call's s "
+                        "(in [m]), or None to search the whole curve"
+                    )
+                lap = self._length * math.floor(s_hint / self._length)
+            j = self._nearest_sample(y_array, s_hint - lap)
+            s = self._project(y_array, y, j) + lap
         self.check_s(s)
         return self._offsets(y, s)
 
-    def _nearest_sample(self, y: FloatArray, s_hint: float | None) -> int:
+    def _nearest_branch(self, y: FloatArray, y_list: list[float]) -> float:
+        """Return the ``s`` of the point of the whole curve nearest to ``y`` (no hint).
+
+        Every local minimum of the sampled distance that may hold the nearest
+        point (within one sample spacing of the nearest sample's distance) is
+        projected; the nearest projection wins, and among equally near ones
+        (within ``1e-9`` of the curve's size) the smallest ``s``. On a closed
+        curve each ``s`` is first taken into ``[0, L)`` (a branch less than
+        ``1e-9 L`` below 0 counts as 0): the start point gives 0, not ``L``.
+
+        Raises:
+            PathDomainError: If no candidate projection converges.
+        """
+        lo, hi = self._first_sample, self._stop_sample
+        diff = self._sample_c - y
+        d2 = np.einsum("ij,ij->i", diff, diff)  # (samples,)
+        inner = d2[lo:hi]
+        # neighbours (a closed curve's laps on either side hold the periodic ones)
+        left = d2[lo - 1:hi - 1] if lo > 0 else np.append(np.inf, inner[:-1])
+        right = d2[lo + 1:] if hi is None else d2[lo + 1:hi + 1]
+        right = np.append(right, np.inf) if len(right) < len(inner) else right
+        reach = (math.sqrt(float(inner.min())) + self._spacing) ** 2
+        candidates = lo + np.flatnonzero((inner <= left) & (inner <= right) & (inner <= reach))
+        L, tie = self._length, _TIE * self._scale
+        found: list[tuple[float, float]] = []  # (distance, s)
+        error: PathDomainError | None = None
+        for j in candidates.tolist():
+            try:
+                s = self._project(y, y_list, j)
+            except PathDomainError as exc:
+                error = exc
+                continue
+            if self.closed:
+                s = (s + _TIE * L) % L - _TIE * L
+            c = self._evaluate(s, 0)[0, : self._d]
+            found.append((float(np.linalg.norm(y - c)), s))
+        if not found:
+            assert error is not None  # the nearest sample is always a candidate
+            raise error
+        nearest = min(dist for dist, _ in found)
+        return min(s for dist, s in found if dist <= nearest + tie)
+
+    def _nearest_sample(self, y: FloatArray, s_hint: float) -> int:
         """Return the sample index to start the projection from.
 
-        Without a hint: the sample nearest to ``y``. With one: the local minimum
-        of the distance reached downhill from the sample at ``s_hint`` (walking
-        along the curve as far as the distance keeps falling), so that near a
-        self-approach the hint's branch wins even when the other one is nearer.
+        The local minimum of the distance reached downhill from the sample at
+        ``s_hint`` (walking along the curve as far as the distance keeps
+        falling), so that near a self-approach the hint's branch wins even when
+        the other one is nearer. A closed curve's hint is in ``[0, L)``.
         """
         pts = self._sample_c
-        if s_hint is None:
-            diff = pts - y
-            return int(np.argmin(np.einsum("ij,ij->i", diff, diff)))
         S, M, w = self._sample_list, len(self._sample_list), _WINDOW
         k = min(bisect.bisect_left(S, float(s_hint)), M - 1)
         while True:

@@ -17,8 +17,12 @@ from pathtrack.planning.topp import (
     node_times,
     solve_topp,
 )
+from pathtrack.planning.uncertainty import MAX_VERTICES, ModelVariant, UncertaintySet
 
 __all__ = [
+    "MAX_VERTICES",
+    "ModelVariant",
+    "UncertaintySet",
     "MinTimePlanner",
     "Plan",
     "PlannerSettings",

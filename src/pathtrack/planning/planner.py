@@ -21,6 +21,13 @@ estimates ``f''`` from the node values of the first solution, tightens the
 limits at every node by twice that bound and solves once more, so that the
 trajectory resampled in time keeps every torque within its limit (checked at
 1 kHz by :func:`resample_torques`).
+
+**Robust plans.** With ``PlannerSettings(uncertainty=UncertaintySet(...))``
+the rows above are built for every vertex model of the set on the same joint
+path (the path is kinematic), each with its own interior margin, and stacked
+into one problem: the torque is multilinear in the set's parameters, so the
+profile then keeps every model of the set within its limits
+(:mod:`pathtrack.planning.uncertainty`).
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ from pathtrack.exceptions import InfeasiblePathError, LimitsError, PathtrackWarn
 from pathtrack.planning.constraints import PathInequalities
 from pathtrack.planning.profile import PathProfile
 from pathtrack.planning.topp import solve_topp
+from pathtrack.planning.uncertainty import UncertaintySet
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -51,7 +59,8 @@ class Plan:
         joint_path: The arm along the path at the grid nodes.
         inequalities: The constraints the profile satisfies at the nodes.
         timings: Wall-clock seconds of each stage (``joint_path``,
-            ``constraints``, ``solve``, ``planning`` = constraints + solve(s)).
+            ``constraints``, ``solve``, ``planning`` = constraints + solve(s);
+            robust plans also ``vertex_models``, part of ``constraints``).
     """
 
     profile: PathProfile
@@ -77,6 +86,12 @@ class PlannerSettings:
         acceleration_limits: Optional ``|qdd_k|`` limits, shape ``(nv,)``, in [rad/s^2].
         interior_margin: Tighten the node limits by the estimated torque bulge
             inside the segments (see the module docstring); True by default.
+        uncertainty: Plan a profile within the (scaled) torque limits for every
+            model of this set instead of the nominal model alone: the torque rows
+            of each vertex model are stacked (named ``"joint2 @ mass x1.3"``),
+            each with its own interior margin, and solved once (see
+            :mod:`pathtrack.planning.uncertainty`). The nominal model is then
+            constrained only if it lies in the set. None (default): nominal plan.
     """
 
     grid_points: int = 1000
@@ -84,12 +99,16 @@ class PlannerSettings:
     velocity_limits: bool | tuple[float, ...] = False
     acceleration_limits: tuple[float, ...] | None = None
     interior_margin: bool = True
+    uncertainty: UncertaintySet | None = None
 
     def __post_init__(self) -> None:
         if self.grid_points < 2:
             raise ValueError(f"grid_points must be >= 2, got {self.grid_points}")
         if not 0 < self.torque_scale <= 1:
             raise LimitsError(f"torque_scale must be in (0, 1], got {self.torque_scale}")
+        if self.uncertainty is not None and not isinstance(self.uncertainty, UncertaintySet):
+            raise TypeError(f"PlannerSettings.uncertainty must be an UncertaintySet or None, got "
+                            f"{type(self.uncertainty).__name__}")
 
 
 class MinTimePlanner:
@@ -99,6 +118,10 @@ class MinTimePlanner:
         dynamics: Robot and path coordinates (square arm).
         settings: Planner settings.
         ik: Inverse kinematics settings.
+
+    Raises:
+        ModelError: If ``settings.uncertainty`` does not fit the robot (its
+            per-link intervals are not one per joint).
     """
 
     def __init__(
@@ -119,6 +142,8 @@ class MinTimePlanner:
                 PathtrackWarning,
                 stacklevel=2,
             )
+        if self.settings.uncertainty is not None:
+            self.settings.uncertainty.check(self.dynamics.robot)
 
     def grid(self) -> FloatArray:
         """Return the grid nodes, shape ``(N+1,)``."""
@@ -152,15 +177,31 @@ class MinTimePlanner:
     def plan_joint_path(
         self, joint_path: JointPath, *, sd_start: float = 0.0, sd_end: float = 0.0
     ) -> Plan:
-        """Plan on a given joint path (its grid is the planner's grid)."""
+        """Plan on a given joint path (its grid is the planner's grid).
+
+        With ``settings.uncertainty`` the torque rows of every vertex model are
+        computed on this (kinematic) joint path and stacked; the profile's
+        ``metadata`` then holds ``uncertainty`` (the set) and
+        ``uncertainty_vertices`` (their number), and ``timings`` the seconds
+        spent building the vertex models (``vertex_models``).
+        """
         robot = self.dynamics.robot
         settings = self.settings
         t0 = time.perf_counter()
-        a, b, c = torque_coefficients(self.dynamics, joint_path)
+        labels, models = self._torque_models()
+        t_models = time.perf_counter() - t0
+        coefficients = [torque_coefficients(model, joint_path) for model in models]
+        a, b, c = (np.hstack([coef[k] for coef in coefficients]) for k in range(3))  # (N+1, V nv)
         scale = settings.torque_scale
+        count = len(models)
         names = tuple(robot.joint_names[: robot.nv]) if len(robot.joint_names) == robot.nv else None
-        torque = PathInequalities.from_affine(a, b, c, robot.tau_min * scale,
-                                              robot.tau_max * scale, names=names)
+        torque_names = names
+        if settings.uncertainty is not None:
+            joints = names or tuple(f"row {k}" for k in range(robot.nv))
+            torque_names = tuple(f"{joint} @ {label}" for label in labels for joint in joints)
+        tau_min = np.tile(robot.tau_min * scale, count)  # (V nv,)
+        tau_max = np.tile(robot.tau_max * scale, count)
+        torque = PathInequalities.from_affine(a, b, c, tau_min, tau_max, names=torque_names)
         extra = self._kinematic_rows(joint_path, names)
         inequalities = torque if extra is None else torque.stack(extra)
         x_max = self._velocity_curve(joint_path)
@@ -169,23 +210,43 @@ class MinTimePlanner:
                              sd_start=sd_start, sd_end=sd_end)
         if settings.interior_margin:
             margin = interior_margin(joint_path.s, a, b, c, profile.u, profile.x)
-            tightened = dataclasses.replace(
-                torque,
-                lower=torque.lower + margin,
-                upper=torque.upper - margin,
-            )
-            if np.any(tightened.lower > tightened.upper):
+            lower, upper = torque.lower + margin, torque.upper - margin  # (N+1, V nv)
+            if np.any(lower > upper):
+                i, k = (int(v) for v in np.argwhere(lower > upper)[0])
+                s_i = float(joint_path.s[i])
                 raise InfeasiblePathError(
-                    "the torque limits leave no room for the curvature of the torque "
-                    "between the grid nodes; use more grid points"
+                    f"at s = {s_i:.6g} (node {i}) the torque limits of "
+                    f"'{torque.row_names[k]}' leave no room for the curvature of the torque "
+                    "between the grid nodes; use more grid points",
+                    s=s_i, s_index=i, joint=torque.row_names[k],
                 )
+            tightened = dataclasses.replace(torque, lower=lower, upper=upper)
             inequalities = tightened if extra is None else tightened.stack(extra)
             profile = solve_topp(joint_path.s, inequalities, x_max=x_max,
                                  sd_start=sd_start, sd_end=sd_end)
+        if settings.uncertainty is not None:
+            profile = dataclasses.replace(profile, metadata={
+                **profile.metadata,
+                "uncertainty": settings.uncertainty.to_dict(),
+                "uncertainty_vertices": count,
+            })
         t2 = time.perf_counter()
         timings = {"constraints": t1 - t0, "solve": t2 - t1, "planning": t2 - t0}
+        if settings.uncertainty is not None:
+            timings["vertex_models"] = t_models
         return Plan(profile=profile, joint_path=joint_path, inequalities=inequalities,
                     timings=timings)
+
+    def _torque_models(self) -> tuple[tuple[str, ...], tuple[PathDynamics, ...]]:
+        """Labels and path dynamics of the models whose torque rows the plan obeys."""
+        uncertainty = self.settings.uncertainty
+        if uncertainty is None:
+            return ("nominal",), (self.dynamics,)
+        uncertainty.check(self.dynamics.robot)
+        vertices = uncertainty.vertices()
+        models = tuple(PathDynamics(vertex.build(self.dynamics.robot), self.dynamics.coords)
+                       for vertex in vertices)
+        return tuple(vertex.label for vertex in vertices), models
 
     def _kinematic_rows(
         self, joint_path: JointPath, names: tuple[str, ...] | None

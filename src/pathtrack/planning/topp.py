@@ -73,6 +73,7 @@ from pathtrack.planning.profile import PathProfile
 __all__ = [
     "admissible_velocity_curve",
     "constraint_violation",
+    "controllable_boundary",
     "controllable_sets",
     "node_times",
     "solve_topp",
@@ -148,6 +149,26 @@ def controllable_sets(
     _check_end(prob, x_end, x_mvc_lo, x_mvc)
     st = _stages(prob, x_mvc, x_mvc_lo)
     return _backward(prob, st, x_end)
+
+
+def controllable_boundary(
+    s: npt.ArrayLike,
+    constraints: PathInequalities,
+    *,
+    x_max: npt.ArrayLike | None = None,
+    sd_end: float = 0.0,
+) -> tuple[FloatArray, FloatArray]:
+    """Return ``(x_ctrl, x_mvc)``: the controllable upper boundary and the admissible curve.
+
+    What a controller's speed law needs to stay controllable, from one
+    preparation of the problem (:func:`controllable_sets` and
+    :func:`admissible_velocity_curve` together), shape ``(N+1,)`` each.
+    """
+    prob, x_mvc_lo, x_mvc = _prepare(s, constraints, x_max)
+    x_end = _boundary("sd_end", sd_end)
+    _check_end(prob, x_end, x_mvc_lo, x_mvc)
+    _, KU = _backward(prob, _stages(prob, x_mvc, x_mvc_lo), x_end)
+    return KU, x_mvc
 
 
 def _solve(prob: _Problem, x_mvc, x_mvc_lo, x_start: float, x_end: float):

@@ -11,6 +11,12 @@ from pathtrack.robot.loading import (
 )
 from pathtrack.robot.model import RobotModel, ToolDynamics, ToolKinematics
 from pathtrack.robot.spaces import OperationalSpace, difference, integrate, wrap_angle
+from pathtrack.robot.variants import (
+    with_link_errors,
+    with_link_mass_scales,
+    with_payload,
+    with_scaled_masses,
+)
 
 __all__ = [
     "REGISTRY",
@@ -27,4 +33,8 @@ __all__ = [
     "parse_urdf",
     "robot_names",
     "shipped_robots_dir",
+    "with_link_errors",
+    "with_link_mass_scales",
+    "with_payload",
+    "with_scaled_masses",
 ]

@@ -1,5 +1,6 @@
 """The simulated plant and closed-loop rollouts (the paper's Section V set-up)."""
 
+from pathtrack.robot.variants import with_link_errors, with_payload, with_scaled_masses
 from pathtrack.sim.disturbances import (
     DEFAULT_SMOOTHING,
     PAPER_FRICTION_PLANAR2,
@@ -7,7 +8,6 @@ from pathtrack.sim.disturbances import (
     JointFriction,
     TorqueNoise,
 )
-from pathtrack.sim.mismatch import with_payload, with_scaled_masses
 from pathtrack.sim.plant import DEFAULT_SUBSTEPS, SATURATION_RTOL, Plant
 from pathtrack.sim.rollout import Rollout, simulate
 
@@ -22,6 +22,7 @@ __all__ = [
     "Rollout",
     "TorqueNoise",
     "simulate",
+    "with_link_errors",
     "with_payload",
     "with_scaled_masses",
 ]

@@ -38,6 +38,19 @@ HELIX_3D = np.column_stack([0.2 * np.cos(_th), 0.2 * np.sin(_th), 0.3 + 0.06 * _
 BEND_3D = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0], [0.3, 0.0, 0.0],
            [0.4, 0.08, 0.02], [0.5, 0.1, 0.08], [0.6, 0.05, 0.15], [0.7, -0.05, 0.2],
            [0.8, -0.1, 0.2]]
+# Closed curves (FrenetCurve(..., closed=True)); the first waypoint is not repeated.
+# 2-D: an egg-shaped loop, counter-clockwise from (0.73, 0).
+_th = np.linspace(0.0, 2 * np.pi, 10)[:-1]
+LOOP_2D = np.column_stack([0.5 + 0.2 * np.cos(_th) + 0.03 * np.cos(2 * _th), 0.15 * np.sin(_th)])
+# 2-D: a figure-eight (lemniscate) from (0.65, 0); it crosses itself at (0.45, 0) at
+# s = L/4 and s = 3L/4 (by symmetry).
+_th = np.linspace(0.0, 2 * np.pi, 17)[:-1]
+LEMNISCATE_2D = np.column_stack([0.45 + 0.2 * np.cos(_th), 0.1 * np.sin(2 * _th)])
+# 3-D: a trefoil knot; its rotation-minimising frame does not close (holonomy ~ -2.2 rad).
+_th = np.linspace(0.0, 2 * np.pi, 25)[:-1]
+TREFOIL_3D = 0.08 * np.column_stack([np.sin(_th) + 2 * np.sin(2 * _th),
+                                     np.cos(_th) - 2 * np.cos(2 * _th),
+                                     -np.sin(3 * _th)]) + [0.4, 0.0, 0.4]
 
 
 def _key_rotations(count: int) -> np.ndarray:
@@ -96,6 +109,9 @@ CASES = [
     ("frenet-3d-straight-bend", lambda: FrenetCurve(BEND_3D, normal=[0.0, 0.0, 1.0]), 0.03),
     ("frenet-3d-three-waypoints",
      lambda: FrenetCurve([[0.0, 0.0, 0.2], [0.2, 0.1, 0.3], [0.3, 0.3, 0.2]]), 0.03),
+    ("frenet-2d-closed-loop", lambda: FrenetCurve(LOOP_2D, closed=True), 0.02),
+    ("frenet-2d-closed-lemniscate", lambda: FrenetCurve(LEMNISCATE_2D, closed=True), 0.01),
+    ("frenet-3d-closed-trefoil", lambda: FrenetCurve(TREFOIL_3D, closed=True), 0.015),
     (
         "pose-cylinder-constant",
         lambda: PoseCoordinates(CylindricalCircle([0.4, 0.0, 0.3], 0.1, rotation=TILT),
