@@ -53,6 +53,14 @@ class RunSummary:
             with the limit of the torque's side, [-].
         duration_s: Time spanned by the rollout, in [s].
         n_samples: Number of samples K.
+        final_path_error_mm: Position path error at the last sample, in [mm].
+        arrival_joint_speed: Largest ``|v|`` at the last sample, in [rad/s]: an
+            arm that has arrived is at rest.
+        final_progress: ``lambda`` of eq (25) at the last sample, [-] (NaN if the
+            controller reports none).
+        end_reason: Why the run ended: ``"arrived"`` (FINISHED: ``lambda = 1``, at
+            rest, on the path), ``"time limit"`` (with the state it was in), or the
+            failure that stopped it early (the rollout then holds what was recorded).
     """
 
     max_path_error_mm: float
@@ -64,6 +72,10 @@ class RunSummary:
     peak_torque_ratio: float
     duration_s: float
     n_samples: int
+    final_path_error_mm: float = math.nan
+    arrival_joint_speed: float = math.nan
+    final_progress: float = math.nan
+    end_reason: str = ""
 
     def to_dict(self) -> dict[str, float | int | bool | None]:
         """Return the fields as a JSON-ready dict; NaN becomes None (JSON ``null``)."""
@@ -243,7 +255,30 @@ def summarize(
         peak_torque_ratio=peak_torque_ratio(rollout, robot),
         duration_s=float(rollout.t[-1] - rollout.t[0]),
         n_samples=len(rollout),
+        final_path_error_mm=float(position[-1] * 1e3),
+        arrival_joint_speed=float(np.max(np.abs(rollout.v[-1]))),
+        final_progress=float(rollout.progress[-1]),
+        end_reason=end_reason(rollout, position),
     )
+
+
+def end_reason(rollout: Rollout, position: FloatArray | None = None) -> str:
+    """Return why the run ended (see :attr:`RunSummary.end_reason`).
+
+    Args:
+        rollout: The run; a stopped run carries ``metadata["end_reason"]``.
+        position: Its position path errors in [m], shape ``(K,)``, for the message.
+    """
+    if rollout.finished:
+        return "arrived"
+    stored = rollout.metadata.get("end_reason")
+    if stored:
+        return stored
+    lam = float(rollout.progress[-1]) if len(rollout) else math.nan
+    speed = float(np.max(np.abs(rollout.v[-1]))) if len(rollout) else math.nan
+    error = "" if position is None else f", {position[-1] * 1e3:.3g} mm off the path"
+    return (f"time limit: stopped at t = {rollout.t[-1]:.4g} s with lambda = {lam:.6g}, "
+            f"joint speed {speed:.3g} rad/s{error}")
 
 
 def max_path_error_after(

@@ -27,6 +27,7 @@ class ProfileLookup:
         self._last = len(self._u) - 1
         self.s0, self.sf = self._s[0], self._s[-1]
         self.x_end = self._x[-1]
+        self.max_abs_sdd = max(map(abs, self._u), default=0.0)
 
     def node(self, s: float) -> int:
         """Index of the segment that holds ``s`` (clamped to the grid)."""

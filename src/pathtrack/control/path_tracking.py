@@ -19,6 +19,7 @@ run ends at ``lambda = (s - s0) / (sf - s0) = 1`` (eq 25).
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 
@@ -61,6 +62,37 @@ class SpeedLaw(enum.Enum):
     CONTROLLABLE = "controllable"
 
 
+@dataclasses.dataclass(frozen=True)
+class Arrival:
+    """When a run has arrived: ``lambda = 1`` (eq 25), at rest, on the path.
+
+    A plan that ends at rest (``sd_end = 0``) finishes once ``|sf - s|`` is within
+    ``s_tolerance`` of the path's length, every joint is slower than
+    ``joint_speed`` and the normal error ``|x - x_d|`` is within ``path_error``.
+    A plan that ends moving finishes when ``s`` reaches ``sf`` within the coming
+    period, on the path. Until then the controller goes on: past ``sf`` the speed
+    law drives the arm back (the nominal braking, mirrored), so an arm that
+    arrives fast or off the path is never reported finished.
+
+    Attributes:
+        s_tolerance: Distance to ``sf``, as a fraction of the path's length [-].
+        joint_speed: Largest joint speed at rest, in [rad/s] ([m/s] for prismatic joints).
+        path_error: Largest ``|x - x_d|`` (Euclidean, in the units of x: [m], or
+            [rad] for orientation components).
+    """
+
+    s_tolerance: float = 1e-4
+    joint_speed: float = 1e-2
+    path_error: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if not (isinstance(value, int | float) and not isinstance(value, bool)
+                    and math.isfinite(value) and value > 0):
+                raise ValueError(f"Arrival.{field.name} must be a positive number, got {value!r}")
+
+
 class PathTrackingController(Controller):
     """The torque-saturation-aware path tracking controller of Arai, Tanie, Tachi.
 
@@ -79,6 +111,14 @@ class PathTrackingController(Controller):
             this fraction below the controllable boundary: the torque is held
             over a period, so the realised acceleration differs slightly from
             the commanded one, and above the boundary the gap only grows.
+        correction: Online model correction (on by default): the arm's inertial
+            parameters and friction estimated from the run
+            (:class:`~pathtrack.control.estimation.ModelEstimator`) and used in
+            the path dynamics, the torque box and, given ``joint_path``, the
+            controllable boundary. See :class:`CorrectionSettings`.
+        joint_path: The plan's joint path (``plan.joint_path``): with it the
+            controllable boundary is recomputed on the estimated model.
+        arrival: When the run is finished (see :class:`Arrival`).
     """
 
     def __init__(
@@ -94,6 +134,7 @@ class PathTrackingController(Controller):
         integral_band: float = 5e-4,
         correction: CorrectionSettings | None = None,
         joint_path: JointPath | None = None,
+        arrival: Arrival | None = None,
     ) -> None:
         dim = dynamics.coords.dim - 1
         self.dynamics = dynamics
@@ -143,6 +184,13 @@ class PathTrackingController(Controller):
                                        cond_max=dynamics.cond_max)
             if joint_path is not None:
                 self._rows = ParametricTorqueRows(dynamics.robot, joint_path)
+        self.arrival = arrival if arrival is not None else Arrival()
+        self._s_tol = self.arrival.s_tolerance * (self._sf - self._s0)
+        self._rest_to_rest = self._lookup.x_end == 0.0
+        self._s_max = self._s0
+        self._sdd_bias = 0.0
+        self._last_sdd: float | None = None
+        self._last_sd = 0.0
         self._previous: tuple | None = None
         self._periods = 0
         self._boundary_rows: tuple | None = None
@@ -159,6 +207,10 @@ class PathTrackingController(Controller):
         self._integral = [0.0] * len(self._integral)
         self._s_hint = None
         self._lookup = ProfileLookup(self.profile)
+        self._s_max = self._s0
+        self._sdd_bias = 0.0
+        self._last_sdd = None
+        self._last_sd = 0.0
         self._previous = None
         self._periods = 0
         self._boundary_rows = None
@@ -188,11 +240,13 @@ class PathTrackingController(Controller):
         s, sd = p[-1], pd[-1]
         self._s_hint = s
         lam = self.progress(s)
-        if reached_end(s, sd, self._s_range, self.dt):
-            return ControlOutput(tau=np.zeros_like(ps.b), status=ControlStatus.FINISHED,
-                                 progress=lam, diagnostics={})
         # Eq (20) (zip stops at the m - 1 normal components)
         error = [x_d - x for x_d, x in zip(self._x_desired_list, p, strict=False)]
+        if s > self._s_max:
+            self._s_max = s
+        if self._arrived(s, sd, error, state.v):
+            return ControlOutput(tau=np.zeros_like(ps.b), status=ControlStatus.FINISHED,
+                                 progress=lam, diagnostics={})
         if self._gain_diagonals is not None:
             xdd_c = np.array([
                 kp * e - kv * xd + ki * integral
@@ -257,17 +311,18 @@ class PathTrackingController(Controller):
             if not e <= excess:  # also takes a NaN, which then sticks
                 excess = e if excess == excess else excess
             clipped.append(t_max if t > t_max else (t_min if t < t_min else t))
-        if excess > 1e-9:
+        if not excess <= TORQUE_CHECK_RTOL:  # round-off is clipped; more is a bug
             tau = [r_i + sigma * sdd_a + b_i for r_i, sigma, b_i in zip(r, sigmas, b_tilde,
                                                                         strict=True)]
             raise SimulationDiverged(
                 f"controller torque {np.array(tau)} leaves the limits by {excess:.3g} "
-                f"(relative) at "
-                f"s = {s:.6g}: the projection or the sdd interval is wrong"
+                f"(relative, tolerance {TORQUE_CHECK_RTOL:g}) at s = {s:.6g}: the "
+                "projection or the sdd interval is wrong"
             )
         if status is ControlStatus.OK and excess > -1e-9:
             status = ControlStatus.SATURATED
         tau_out = np.array(clipped)
+        self._last_sdd, self._last_sd = sdd_a, sd
         if estimator is not None:
             self._previous = (state.q, state.v, tau_out)
         return ControlOutput._trusted(
@@ -341,6 +396,7 @@ class PathTrackingController(Controller):
         clipped into [lo, hi]."""
         profile = self._lookup
         sdd_c = sdd_command(profile, s, sd, self._ks, self._s_brake)
+        sdd_c += self._stall_bias(s, sd)
         if self._controllable:
             dt = self.dt
             cap = (self._ctrl_margin * profile.sd_controllable(s + sd * dt + 0.5 * sdd_c * dt * dt)
@@ -348,6 +404,51 @@ class PathTrackingController(Controller):
             if cap < sdd_c:
                 sdd_c = cap
         return lo if sdd_c < lo else (hi if sdd_c > hi else sdd_c)
+
+
+    def _stall_bias(self, s: float, sd: float) -> float:
+        """An ``sdd`` offset that makes the arm progress where its model is short of torque.
+
+        While the arm is slower than half the nominal ``sd_n(s)`` (stalling against
+        friction the model lacks, mostly), a shortfall of the path acceleration
+        realised over the last period against the commanded one builds a positive
+        offset with a time constant of ``1 / STALL_GAIN`` periods, bounded by the
+        largest nominal ``|sdd|``; elsewhere the offset decays at the same rate. With
+        the model correction on it stays near zero.
+        """
+        last = self._last_sdd
+        if last is None:
+            return 0.0
+        bias = self._sdd_bias
+        if sd < 0.5 * self._lookup.sd(s):
+            shortfall = last - (sd - self._last_sd) / self.dt
+            if shortfall > 0.0:
+                bias = min(bias + STALL_GAIN * shortfall, self._lookup.max_abs_sdd)
+        else:
+            bias *= 1.0 - STALL_GAIN
+        self._sdd_bias = bias
+        return bias
+
+    def _arrived(self, s: float, sd: float, error: list[float], v: np.ndarray) -> bool:
+        """True once the run is over (see :class:`Arrival`)."""
+        arrival = self.arrival
+        if sum(e * e for e in error) > arrival.path_error * arrival.path_error:
+            return False
+        if self._s_max < 0.5 * (self._s0 + self._sf):
+            return False  # a run that has not moved along the path is not over
+        if not self._rest_to_rest:
+            return reached_end(s, sd, self._s_range, self.dt)
+        if abs(self._sf - s) > self._s_tol:
+            return False
+        return float(np.max(np.abs(v))) <= arrival.joint_speed
+
+
+#: Largest torque excess over a limit, relative to the limit, that the controller
+#: takes as round-off and clips (more raises SimulationDiverged: a bug) [-].
+TORQUE_CHECK_RTOL = 1e-6
+
+#: Gain of the stall guard's acceleration shortfall integrator, per period [-].
+STALL_GAIN = 0.02
 
 
 def final_braking_start(profile: PathProfile) -> float:
@@ -359,14 +460,17 @@ def final_braking_start(profile: PathProfile) -> float:
 def sdd_command(
     profile: ProfileLookup, s: float, sd: float, ks: float, s_brake: float
 ) -> float:
-    """Return eq (23), ``sdd_n(s) + Ks (sd_n(s)^2 - sd^2)``, with two guards.
+    """Return eq (23), ``sdd_n(s) + Ks (sd_n(s)^2 - sd^2)``, with guards for the end.
 
     ``sd^2`` is taken with its sign (``sd |sd|``), so an arm pushed backwards is
-    driven forwards again instead of further back. And on the final braking
-    stretch (``s >= s_brake``) the deceleration never exceeds the one that
-    arrives at ``sf`` with the plan's end velocity: below the nominal velocity
-    there, eq (23) alone keeps the nominal's full deceleration, stops short of
-    ``lambda = 1`` and backs away.
+    driven forwards again instead of further back. On the final braking stretch
+    (``s >= s_brake``) the feedforward ``sdd_n`` is replaced by the deceleration that
+    takes the *actual* ``sd`` to the plan's end velocity exactly at ``sf``,
+    ``(sd_end^2 - sd |sd|) / (2 (sf - s))``: equal to ``sdd_n`` on the nominal, zero
+    for an arm at rest short of the end (which eq (23) alone would drive backwards
+    within ``1 / (2 Ks)`` of ``sf``), and never more deceleration than arrives at
+    ``sf``. Past ``sf`` on a plan that ends at rest the nominal braking is mirrored
+    about ``sf``: the arm is driven back and stops there.
 
     Args:
         profile: Scalar view of the nominal profile (``s`` is clamped into its range).
@@ -375,13 +479,17 @@ def sdd_command(
         ks: The gain ``Ks``.
         s_brake: Start of the final braking stretch (:func:`final_braking_start`).
     """
+    sf, x_end = profile.sf, profile.x_end
+    remaining = sf - s
+    signed = sd * abs(sd)
+    if remaining < 0.0 and x_end == 0.0:
+        sd_m, _ = profile.sd_and_sdd(2.0 * sf - s)
+        feedforward = -signed / (2.0 * remaining) if sd < 0.0 else 0.0
+        return feedforward + ks * (-sd_m * sd_m - signed)
     sd_n, sdd_n = profile.sd_and_sdd(s)
-    sdd_c = sdd_n + ks * (sd_n * sd_n - sd * abs(sd))
-    remaining = profile.sf - s
-    x_end = profile.x_end
-    if s >= s_brake and remaining > 0 and sd * sd > x_end:
-        sdd_c = max(sdd_c, (x_end - sd * sd) / (2.0 * remaining))
-    return sdd_c
+    if s >= s_brake and remaining > 0.0:
+        sdd_n = (x_end - signed) / (2.0 * remaining)
+    return sdd_n + ks * (sd_n * sd_n - signed)
 
 
 def reached_end(s: float, sd: float, s_range: tuple[float, float], dt: float) -> bool:

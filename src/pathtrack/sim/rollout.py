@@ -323,7 +323,8 @@ def simulate(
 
     Raises:
         SimulationDiverged: If the controller returns a non-finite torque or
-            the state becomes non-finite. The exception's ``t`` [s] and
+            raises a :class:`~pathtrack.exceptions.PathtrackError`, or the state
+            becomes non-finite. The exception's ``t`` [s] and
             ``joint`` attributes locate the failure and ``rollout`` holds the
             samples recorded before it.
         ShapeError: If the initial state or a torque has the wrong shape.
@@ -385,7 +386,15 @@ def simulate(
         t = t0 + k * dt
         if k:
             state = PlantState._trusted(t, q, v)
-        output = controller.compute(state)
+        try:
+            output = controller.compute(state)
+        except PathtrackError as exc:
+            # the controller could not go on (a kinematic singularity, the tool off the
+            # path coordinates' domain, a failed self-check): keep what was recorded
+            raise _diverged(
+                f"controller {type(controller).__name__} failed at t = {t:.6g} s: {exc}",
+                t, getattr(exc, "joint", "") or "", recorder.rollout(False, info),
+            ) from exc
         if not isinstance(output, ControlOutput):
             raise TypeError(
                 f"controller {type(controller).__name__}.compute returned "
