@@ -196,7 +196,10 @@ def export_runs_html(
 def _page_name(result: Any) -> str:
     spec = getattr(result, "spec", None)
     if spec is not None:
-        return f"{spec.case}_{spec.controller.value}_kp{float(spec.gains.kp):g}.html"
+        from pathtrack.runs import format_gain
+
+        kp = format_gain(spec.gains.kp, file_safe=True)
+        return f"{spec.case}_{spec.controller.value}_kp{kp}.html"
     metadata = getattr(result, "metadata", {})
     return f"{metadata.get('case', 'run')}_{metadata.get('controller', 'controller')}.html"
 

@@ -32,13 +32,11 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def _plan(experiment: Any, grid_points: int | None = None) -> tuple[Any, Any]:
     from pathtrack.dynamics import PathDynamics
-    from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+    from pathtrack.planning.planner import MinTimePlanner
 
     dynamics = PathDynamics(experiment.robot, experiment.coords)
-    settings = PlannerSettings(
-        grid_points=grid_points or experiment.planner.grid_points,
-        torque_scale=experiment.planner.torque_scale,
-    )
+    # every planner setting of the file, [planner.uncertainty] included
+    settings = experiment.planner.planner_settings(grid_points)
     plan = MinTimePlanner(dynamics, settings).plan(
         experiment.q_start, sd_start=experiment.planner.sd_start,
         sd_end=experiment.planner.sd_end)
@@ -106,12 +104,13 @@ def _table_header(case_width: int = 14) -> str:
 
 
 def _row(result: Any, dynamics: Any, case_width: int = 14) -> str:
+    import numpy as np
+
     from pathtrack.metrics import max_path_error_after
 
     s = result.summary
     after = max_path_error_after(result.rollout, dynamics.robot, dynamics.coords, t0=0.1)
-    kp = float(max(result.spec.gains.as_dict()["kp"])) if isinstance(
-        result.spec.gains.as_dict()["kp"], list) else float(result.spec.gains.kp)
+    kp = float(np.max(np.asarray(result.spec.gains.kp, dtype=float)))  # a matrix: its largest
     return (f"{result.spec.case:<{case_width}} {result.spec.controller.value:<13} {kp:>8.0f} "
             f"{s.max_path_error_mm:>9.3f} {s.rms_path_error_mm:>8.3f} {after:>10.3f} "
             f"{s.completion_time_s:>7.3f} {'yes' if s.finished else 'no':>5} "
@@ -120,11 +119,12 @@ def _row(result: Any, dynamics: Any, case_width: int = 14) -> str:
 
 def _run_all(specs: Sequence[Any], dynamics: Any, plan: Any, quiet: bool,
              experiment: Any) -> list[Any]:
-    from pathtrack.runs import run
+    from pathtrack.runs import format_gain, run
 
     results = []
     for k, spec in enumerate(specs, start=1):
-        label = f"[{k}/{len(specs)}] {spec.case} {spec.controller.value} Kp={spec.gains.kp:g}"
+        label = (f"[{k}/{len(specs)}] {spec.case} {spec.controller.value} "
+                 f"Kp={format_gain(spec.gains.kp)}")
 
         shown = [-1]
         # a live counter on a terminal; one line per run in a log or a pipe
@@ -168,10 +168,12 @@ def _report(results: Sequence[Any], dynamics: Any, plan: Any, args: argparse.Nam
                                 "runs": runs_out})
         print(f"wrote {args.json}")
     if args.save_runs:
+        from pathtrack.runs import format_gain
+
         out = Path(args.save_runs)
         out.mkdir(parents=True, exist_ok=True)
         for result in results:
-            kp = f"{float(result.spec.gains.kp):g}"
+            kp = format_gain(result.spec.gains.kp, file_safe=True)
             path = out / f"{result.spec.case}_{result.spec.controller.value}_kp{kp}.npz"
             result.rollout.save(path)
         plan.profile.save(out / "plan_profile.npz")
@@ -190,16 +192,15 @@ def _report(results: Sequence[Any], dynamics: Any, plan: Any, args: argparse.Nam
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from pathtrack.experiment import load_experiment
-    from pathtrack.runs import ControllerKind, paper_runs
+    from pathtrack.runs import DEMO_CASES, ControllerKind, paper_runs
 
     experiment = load_experiment("paper")
     dynamics, plan = _plan(experiment)
     print(f"paper's case: planar2, circle r = 0.1 m at (0.4, 0) m, limits +-2 / +-1 N m; "
           f"minimum time {plan.duration:.4f} s")
     controllers = tuple(ControllerKind(c) for c in args.controllers)
-    specs = paper_runs(controllers=controllers)
-    if args.case:
-        specs = [s for s in specs if s.case in args.case]
+    cases = [case for case in DEMO_CASES if not args.case or case in args.case]
+    specs = paper_runs(controllers=controllers, cases=cases)
     results = _run_all(specs, dynamics, plan, args.quiet, experiment)
     _report(results, dynamics, plan, args, "paper")
     return 0
@@ -212,7 +213,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
     experiment = load_experiment(args.file)
     dynamics, plan = _plan(experiment)
     print(f"{experiment.name}: minimum time {plan.duration:.4f} s")
-    specs = specs_from_tables(experiment.tables, experiment.robot.nv)
+    specs = specs_from_tables(experiment.tables, experiment.robot.nv, robot=experiment.robot)
     results = _run_all(specs, dynamics, plan, args.quiet, experiment)
     _report(results, dynamics, plan, args, experiment.name)
     return 0
@@ -246,8 +247,9 @@ def build_parser() -> argparse.ArgumentParser:
             cmd.add_argument("file", help="experiment TOML file or shipped name")
         else:
             cmd.add_argument("--case", action="append",
-                             choices=["friction", "initial_error", "nominal"],
-                             help="run only this case (repeatable)")
+                             choices=["friction", "initial_error", "nominal", "model_error"],
+                             help="run only this case (repeatable); model_error: the "
+                                  "paper's friction, masses x 1.2 and a 0.1 kg payload")
             cmd.add_argument("--controllers", nargs="+", default=["proposed", "conventional"],
                              choices=["proposed", "conventional", "time_scaling"])
         cmd.add_argument("--json", help="write the plan duration and every run's summary here")

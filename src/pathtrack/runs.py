@@ -9,26 +9,34 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-from collections.abc import Callable, Mapping
+import math
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from pathtrack.control.base import Controller, PlantState
 from pathtrack.control.computed_torque import ComputedTorqueController
+from pathtrack.control.estimation import CorrectionSettings
 from pathtrack.control.gains import TrackingGains
 from pathtrack.control.path_tracking import PathTrackingController, SpeedLaw
 from pathtrack.control.time_scaling import TimeScalingController
 from pathtrack.dynamics.joint_path import solve_ik
 from pathtrack.dynamics.path_dynamics import PathDynamics
+from pathtrack.exceptions import ConfigError, ModelError, PathtrackError, SimulationDiverged
 from pathtrack.metrics import RunSummary, summarize
 from pathtrack.planning.planner import Plan
+from pathtrack.robot.model import RobotModel
 from pathtrack.sim import (
     PAPER_FRICTION_PLANAR2,
     Disturbances,
+    JointFriction,
     Plant,
     Rollout,
+    TorqueNoise,
+    default_friction,
     simulate,
+    with_link_errors,
     with_payload,
     with_scaled_masses,
 )
@@ -49,21 +57,94 @@ class ControllerKind(enum.Enum):
     TIME_SCALING = "time_scaling"
 
 
+def _is_number(value: object) -> bool:
+    """True for an int or a float (also NumPy's), not for a bool."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_))
+
+
+def _is_integer(value: object) -> bool:
+    """True for an int (also NumPy's), not for a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+@dataclasses.dataclass(frozen=True)
+class LinkErrors:
+    """Seeded random errors on every body's inertia (see :func:`~pathtrack.robot.with_link_errors`).
+
+    Attributes:
+        seed: Seed of the generator the errors are drawn from, an int ``>= 0``;
+            the same seed gives the same plant.
+        mass: Largest relative mass error, in [0, 1) [-].
+        com: Largest centre-of-mass shift relative to the body's size, ``>= 0`` [-].
+        inertia: Largest relative error of a principal moment, in [0, 1) [-].
+    """
+
+    seed: int
+    mass: float = 0.3
+    com: float = 0.3
+    inertia: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not (_is_integer(self.seed) and self.seed >= 0):
+            raise ModelError(f"LinkErrors.seed must be an integer >= 0, got {self.seed!r}")
+        for name, top in (("mass", 1.0), ("com", math.inf), ("inertia", 1.0)):
+            value = getattr(self, name)
+            if not (_is_number(value) and math.isfinite(value) and 0 <= value < top):
+                bound = "a finite number >= 0" if top == math.inf else f"a number in [0, {top:g})"
+                raise ModelError(f"LinkErrors.{name} must be {bound}, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        object.__setattr__(self, "seed", int(self.seed))
+
+
 @dataclasses.dataclass(frozen=True)
 class PlantSettings:
     """How the simulated arm differs from the controller's model.
 
+    :func:`make_plant` applies them in this order: link errors, mass scale, payload.
+
     Attributes:
         disturbances: Joint friction and torque noise.
-        mass_scale: Factor on every body's mass and inertia (1: none).
-        payload: Point mass at the tool, in [kg] (0: none).
-        substeps: RK4 steps per control period.
+        mass_scale: Factor on every body's mass and inertia, ``> 0`` (1: none) [-].
+        payload: Point mass at the tool, in [kg], ``>= 0`` (0: none).
+        payload_offset: Position of the payload in the tool frame, 3 numbers, in [m].
+        link_errors: Seeded random errors on every body's inertia, or None.
+        substeps: RK4 steps per control period, an int ``>= 1``.
     """
 
     disturbances: Disturbances = dataclasses.field(default_factory=Disturbances)
     mass_scale: float = 1.0
     payload: float = 0.0
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    link_errors: LinkErrors | None = None
     substeps: int = 4
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.disturbances, Disturbances):
+            raise ModelError(f"PlantSettings.disturbances must be a Disturbances, got "
+                             f"{type(self.disturbances).__name__}")
+        if not (_is_number(self.mass_scale) and math.isfinite(self.mass_scale)
+                and self.mass_scale > 0):
+            raise ModelError(f"PlantSettings.mass_scale must be a finite number > 0 (1 for "
+                             f"the model's masses), got {self.mass_scale!r}")
+        if not (_is_number(self.payload) and math.isfinite(self.payload) and self.payload >= 0):
+            raise ModelError(f"PlantSettings.payload must be a finite mass >= 0 kg (0 for "
+                             f"none), got {self.payload!r}")
+        offset = self.payload_offset
+        if not (isinstance(offset, (tuple, list, np.ndarray)) and len(offset) == 3
+                and all(_is_number(v) and math.isfinite(v) for v in offset)):
+            raise ModelError(f"PlantSettings.payload_offset must be 3 finite numbers [x, y, z] "
+                             f"in the tool frame [m], got {offset!r}")
+        if self.link_errors is not None and not isinstance(self.link_errors, LinkErrors):
+            raise ModelError(f"PlantSettings.link_errors must be a LinkErrors or None, got "
+                             f"{type(self.link_errors).__name__}")
+        if not (_is_integer(self.substeps) and self.substeps >= 1):
+            raise ModelError(f"PlantSettings.substeps must be an integer >= 1 (RK4 steps per "
+                             f"control period), got {self.substeps!r}")
+        object.__setattr__(self, "mass_scale", float(self.mass_scale))
+        object.__setattr__(self, "payload", float(self.payload))
+        object.__setattr__(self, "payload_offset", tuple(float(v) for v in offset))
+        object.__setattr__(self, "substeps", int(self.substeps))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,6 +175,8 @@ class RunSpec:
         initial: Initial condition.
         speed_law: s-control law of the proposed controller.
         solver: QP solver of the proposed controller.
+        correction: Online model correction of the proposed controller (on by
+            default; ``CorrectionSettings(enabled=False)`` is the paper's controller).
         dt: Control period, in [s].
         t_max: End time, in [s]; None means three times the plan's duration.
         seed: Seed of the torque noise.
@@ -106,6 +189,7 @@ class RunSpec:
     initial: InitialCondition = dataclasses.field(default_factory=InitialCondition)
     speed_law: SpeedLaw = SpeedLaw.CONTROLLABLE
     solver: str = "daqp"
+    correction: CorrectionSettings = dataclasses.field(default_factory=CorrectionSettings)
     dt: float = 1e-3
     t_max: float | None = None
     seed: int = 0
@@ -134,7 +218,7 @@ def make_controller(spec: RunSpec, dynamics: PathDynamics, plan: Plan) -> Contro
     factories: Mapping[ControllerKind, Callable[[], Controller]] = {
         ControllerKind.PROPOSED: lambda: PathTrackingController(
             dynamics, plan.profile, spec.gains, dt=spec.dt, speed_law=spec.speed_law,
-            solver=spec.solver, joint_path=plan.joint_path),
+            solver=spec.solver, correction=spec.correction, joint_path=plan.joint_path),
         ControllerKind.CONVENTIONAL: lambda: ComputedTorqueController(
             dynamics, plan.profile, spec.gains),
         ControllerKind.TIME_SCALING: lambda: TimeScalingController(
@@ -159,12 +243,20 @@ def initial_state(spec: RunSpec, dynamics: PathDynamics, plan: Plan) -> PlantSta
 
 
 def make_plant(settings: PlantSettings, dynamics: PathDynamics) -> Plant:
-    """Return the simulated arm: the controller's model changed as the settings say."""
+    """Return the simulated arm: the controller's model changed as the settings say.
+
+    Link errors first (drawn from ``np.random.default_rng(settings.link_errors.seed)``,
+    so the same seed gives the same arm), then the mass scale, then the payload.
+    """
     robot = dynamics.robot
+    errors = settings.link_errors
+    if errors is not None:
+        robot = with_link_errors(robot, np.random.default_rng(errors.seed), mass=errors.mass,
+                                 com=errors.com, inertia=errors.inertia)
     if settings.mass_scale != 1.0:
         robot = with_scaled_masses(robot, settings.mass_scale)
     if settings.payload:
-        robot = with_payload(robot, settings.payload)
+        robot = with_payload(robot, settings.payload, settings.payload_offset)
     return Plant(robot, settings.disturbances, substeps=settings.substeps)
 
 
@@ -190,15 +282,44 @@ def run(
     plant = make_plant(spec.plant, dynamics)
     start = initial_state(spec, dynamics, plan)
     t_max = spec.t_max if spec.t_max is not None else 3.0 * plan.duration + 0.5
-    rollout = simulate(
-        plant, controller, start, dt=spec.dt, t_max=t_max,
-        rng=np.random.default_rng(spec.seed), progress=progress,
-        metadata={"case": spec.case, "controller": spec.controller.value,
-                  "robot": dynamics.robot.name, "urdf": str(dynamics.robot.urdf_path),
-                  "tool_frame": dynamics.robot.tool_frame, **(metadata or {})},
-    )
+    try:
+        rollout = simulate(
+            plant, controller, start, dt=spec.dt, t_max=t_max,
+            rng=np.random.default_rng(spec.seed), progress=progress,
+            metadata={"case": spec.case, "controller": spec.controller.value,
+                      "robot": dynamics.robot.name, "urdf": str(dynamics.robot.urdf_path),
+                      "tool_frame": dynamics.robot.tool_frame, **(metadata or {})},
+        )
+    except SimulationDiverged as exc:
+        # a run that stops early keeps what it recorded, and says why
+        partial = getattr(exc, "rollout", None)
+        if partial is None or not len(partial):
+            raise
+        rollout = dataclasses.replace(
+            partial, metadata={**partial.metadata, "end_reason": f"stopped early: {exc}"})
     summary = summarize(rollout, dynamics.robot, dynamics.coords, dynamics.space)
     return RunResult(spec=spec, rollout=rollout, summary=summary)
+
+
+def format_gain(value: float | npt.ArrayLike, *, file_safe: bool = False) -> str:
+    """Return a gain in a few characters, for labels and file names.
+
+    Args:
+        value: A scalar gain, a diagonal ``(k,)`` or a matrix ``(k, k)``.
+        file_safe: Join the entries with ``_`` (no brackets or commas), for file names.
+
+    Returns:
+        ``"10000"``; ``"[10000,20000]"`` for a diagonal; ``"[[10000,0],[0,20000]]"``
+        for a matrix; with ``file_safe``, ``"10000_0_0_20000"``.
+    """
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        return f"{float(array):g}"
+    if file_safe:
+        return "_".join(f"{v:g}" for v in array.ravel())
+    if array.ndim == 1:
+        return "[" + ",".join(f"{v:g}" for v in array) + "]"
+    return "[" + ",".join("[" + ",".join(f"{v:g}" for v in row) + "]" for row in array) + "]"
 
 
 #: The paper's gains (chosen here: the paper does not print them) and the raised ones.
@@ -206,62 +327,300 @@ DEFAULT_GAINS = TrackingGains(kp=1e4, kv=200.0, ki=1e5, ks=20.0)
 RAISED_GAINS = TrackingGains(kp=4e4, kv=400.0, ki=1e5, ks=20.0)
 
 
+#: The paper's Section V cases, in the paper's order.
+PAPER_CASES = ("friction", "initial_error", "nominal")
+#: The demo's cases: the paper's, then ``model_error`` (the paper's friction, masses
+#: x 1.2 and a 0.1 kg payload at the tool, none of which the controller knows).
+DEMO_CASES = (*PAPER_CASES, "model_error")
+
+
 def paper_runs(
     controllers: tuple[ControllerKind, ...] = (ControllerKind.PROPOSED,
                                                ControllerKind.CONVENTIONAL),
     gains: tuple[TrackingGains, ...] = (DEFAULT_GAINS, RAISED_GAINS),
     initial_error: npt.ArrayLike = (0.015,),
+    cases: Sequence[str] = PAPER_CASES,
 ) -> list[RunSpec]:
-    """Return the paper's Section V runs on planar2: friction, initial error, nominal."""
-    friction = PlantSettings(disturbances=Disturbances(friction=PAPER_FRICTION_PLANAR2))
-    cases = {
-        "friction": (friction, InitialCondition()),
+    """Return the paper's Section V runs on planar2: friction, initial error, nominal.
+
+    Args:
+        controllers: The controllers of every case and gain.
+        gains: The gain settings of every case.
+        initial_error: Offset of the radius at the start of ``initial_error``, in [m].
+        cases: Which cases, in this order; :data:`DEMO_CASES` adds ``model_error``
+            (the paper's friction, every mass x 1.2 and a 0.1 kg payload at the tool).
+
+    Raises:
+        ValueError: On an unknown case name.
+    """
+    friction = Disturbances(friction=PAPER_FRICTION_PLANAR2)
+    table = {
+        "friction": (PlantSettings(disturbances=friction), InitialCondition()),
         "initial_error": (PlantSettings(),
                           InitialCondition(x_offset=tuple(float(v) for v in
                                                           np.atleast_1d(initial_error)))),
         "nominal": (PlantSettings(), InitialCondition()),
+        "model_error": (PlantSettings(disturbances=friction, mass_scale=1.2, payload=0.1),
+                        InitialCondition()),
     }
+    unknown = [case for case in cases if case not in table]
+    if unknown:
+        raise ValueError(f"unknown paper cases {unknown}; cases: {list(table)}")
     return [
-        RunSpec(case=case, controller=kind, gains=g, plant=plant, initial=initial)
-        for case, (plant, initial) in cases.items()
+        RunSpec(case=case, controller=kind, gains=g, plant=table[case][0],
+                initial=table[case][1])
+        for case in cases
         for g in gains
         for kind in controllers
     ]
 
 
 # ------------------------------------------------------------ experiment files
-_CONTROLLER_KEYS = {"kind", "compare", "kp", "kv", "ki", "ks", "speed_law", "solver"}
-_PLANT_KEYS = {"friction_coulomb", "friction_viscous", "paper_friction", "mass_scale",
-               "payload", "torque_noise_std", "substeps"}
+_CONTROLLER_KEYS = {"kind", "compare", "kp", "kv", "ki", "ks", "speed_law", "solver",
+                    "correction"}
+_PLANT_KEYS = {"friction", "friction_coulomb", "friction_viscous", "paper_friction",
+               "friction_scale", "mass_scale", "payload", "payload_offset",
+               "link_errors_seed", "link_errors_mass", "link_errors_com", "link_errors_inertia",
+               "torque_noise_std", "substeps"}
 _INITIAL_KEYS = {"x_offset", "sd"}
 _RUN_KEYS = {"dt", "t_max", "seed", "case"}
 
 
-def specs_from_tables(tables: Mapping[str, object], nv: int) -> list[RunSpec]:
-    """Return the runs an experiment file's ``[controller]``, ``[plant]``, ``[initial]``
-    and ``[run]`` tables describe: the ``kind`` controller, then each of ``compare``.
+class _Table:
+    """One table of an experiment file, read key by key; a bad value is a ConfigError naming it."""
 
-    Raises:
-        ConfigError: On an unknown key or a value of the wrong kind.
-    """
-    from pathtrack.exceptions import ConfigError
-    from pathtrack.sim import JointFriction, TorqueNoise
-
-    def table(name: str, keys: set[str]) -> dict[str, object]:
-        value = dict(tables.get(name, {}) or {})  # type: ignore[call-overload]
+    def __init__(self, value: object, name: str, keys: set[str]) -> None:
+        if value is None:
+            value = {}
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"[{name}] must be a table, got {type(value).__name__}")
         unknown = set(value) - keys
         if unknown:
             raise ConfigError(f"[{name}]: unknown keys {sorted(unknown)}; accepted: {sorted(keys)}")
+        self.values: dict[str, object] = dict(value)
+        self.name = name
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.values
+
+    def fail(self, key: str, expected: str) -> ConfigError:
+        """Return the error of a bad value of ``key``."""
+        return ConfigError(f"[{self.name}] {key} must be {expected}, got {self.values[key]!r}")
+
+    def number(self, key: str, default: float) -> float:
+        """Return a finite number (an int or a float, not a bool)."""
+        value = self.values.get(key, default)
+        if not (_is_number(value) and math.isfinite(value)):  # type: ignore[arg-type]
+            raise self.fail(key, "a finite number")
+        return float(value)  # type: ignore[arg-type]
+
+    def integer(self, key: str, default: int) -> int:
+        """Return an int (not a bool)."""
+        value = self.values.get(key, default)
+        if not _is_integer(value):
+            raise self.fail(key, "an integer")
+        return int(value)  # type: ignore[call-overload]
+
+    def boolean(self, key: str, default: bool) -> bool:
+        """Return ``true`` or ``false``."""
+        value = self.values.get(key, default)
+        if not isinstance(value, bool):
+            raise self.fail(key, "true or false")
         return value
 
-    controller = table("controller", _CONTROLLER_KEYS)
-    plant = table("plant", _PLANT_KEYS)
-    initial = table("initial", _INITIAL_KEYS)
-    run_table = table("run", _RUN_KEYS)
+    def string(self, key: str, default: str) -> str:
+        """Return a string."""
+        value = self.values.get(key, default)
+        if not isinstance(value, str):
+            raise self.fail(key, "a string")
+        return value
+
+    def strings(self, key: str) -> list[str]:
+        """Return a list of strings (empty if the key is absent)."""
+        value = self.values.get(key, [])
+        if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+            raise self.fail(key, "a list of strings")
+        return list(value)
+
+    def numbers(self, key: str, size: int | None = None,
+                default: Sequence[float] = ()) -> tuple[float, ...]:
+        """Return a list of finite numbers, of ``size`` entries if given."""
+        value = self.values.get(key, list(default))
+        if not (isinstance(value, list) and (size is None or len(value) == size)
+                and all(_is_number(v) and math.isfinite(v) for v in value)):
+            count = f"{size} " if size is not None else ""
+            raise self.fail(key, f"a list of {count}finite numbers")
+        return tuple(float(v) for v in value)
+
+    def gain(self, key: str, default: float | npt.ArrayLike) -> float | npt.NDArray[np.float64]:
+        """Return a gain: a number, a list of numbers (a diagonal) or a list of rows."""
+        if key not in self.values:
+            return default  # type: ignore[return-value]
+        value = self.values[key]
+        if _is_number(value):
+            return float(value)  # type: ignore[arg-type]
+        rows = value if isinstance(value, list) and value else None
+        if rows is not None and all(_is_number(v) for v in rows):
+            return np.asarray(rows, dtype=float)
+        if rows is not None and all(isinstance(r, list) and len(r) == len(rows)
+                                    and all(_is_number(v) for v in r) for r in rows):
+            return np.asarray(rows, dtype=float)
+        raise self.fail(key, "a number, a list of numbers (the diagonal) or a square list of "
+                             "rows (a matrix)")
+
+
+def _correction_settings(value: object) -> CorrectionSettings:
+    """Return the correction of ``[controller] correction``: a bool or a table of fields."""
+    if isinstance(value, bool):
+        return CorrectionSettings(enabled=value)
+    where = "controller.correction"
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"[controller] correction must be true, false or a "
+                          f"[{where}] table, got {value!r}")
+    defaults = CorrectionSettings()
+    names = {f.name for f in dataclasses.fields(CorrectionSettings)}
+    table = _Table(value, where, names)
+    kwargs: dict[str, object] = {}
+    for name in table.values:
+        default = getattr(defaults, name)
+        if isinstance(default, bool):
+            kwargs[name] = table.boolean(name, default)
+        elif isinstance(default, int):
+            kwargs[name] = table.integer(name, default)
+        else:
+            kwargs[name] = table.number(name, default)
     try:
-        kinds = [ControllerKind(controller.get("kind", "proposed"))]
-        kinds += [ControllerKind(k) for k in controller.get("compare", [])]  # type: ignore[union-attr]
-        speed_law = SpeedLaw(controller.get("speed_law", "controllable"))
+        return CorrectionSettings(**kwargs)  # type: ignore[arg-type]
+    except PathtrackError as exc:
+        raise ConfigError(f"[{where}]: {exc}") from exc
+
+
+def _plant_friction(plant: _Table, nv: int, robot: RobotModel | None) -> JointFriction | None:
+    """Return the friction of a ``[plant]`` table (see :func:`specs_from_tables`)."""
+    choice = plant.string("friction", "default") if "friction" in plant else None
+    if choice not in (None, "default"):
+        raise plant.fail("friction", '"default" (the robot\'s default friction)')
+    paper = plant.boolean("paper_friction", False)
+    explicit = "friction_coulomb" in plant or "friction_viscous" in plant
+    given = [name for name, on in (('friction = "default"', choice is not None),
+                                   ("paper_friction = true", paper),
+                                   ("friction_coulomb / friction_viscous", explicit)) if on]
+    if len(given) > 1:
+        raise ConfigError(f"[plant]: give one friction, got {' and '.join(given)}")
+
+    def robot_default() -> JointFriction:
+        if robot is None:
+            raise ConfigError("[plant]: the robot's default friction needs the robot; pass "
+                              "robot= to specs_from_tables")
+        try:
+            return default_friction(robot)
+        except PathtrackError as exc:
+            raise ConfigError(f"[plant] friction: {exc}") from exc
+
+    friction = None
+    if choice is not None:
+        friction = robot_default()
+    elif paper:
+        if nv != PAPER_FRICTION_PLANAR2.nv:
+            raise ConfigError(f"[plant] paper_friction is planar2's friction (2 joints) but the "
+                              f"robot has nv = {nv}; use friction = \"default\" or "
+                              f"friction_coulomb / friction_viscous")
+        friction = PAPER_FRICTION_PLANAR2
+    elif explicit:
+        zeros = (0.0,) * nv
+        coulomb = plant.numbers("friction_coulomb", nv, zeros)
+        viscous = plant.numbers("friction_viscous", nv, zeros)
+        try:
+            friction = JointFriction(coulomb=coulomb, viscous=viscous)
+        except PathtrackError as exc:
+            raise ConfigError(f"[plant]: {exc}") from exc
+    if "friction_scale" in plant:
+        scale = plant.number("friction_scale", 1.0)
+        if scale < 0:
+            raise plant.fail("friction_scale", "a number >= 0")
+        base = friction if friction is not None else robot_default()
+        friction = JointFriction(coulomb=scale * base.coulomb, viscous=scale * base.viscous,
+                                 smoothing=base.smoothing)
+    return friction
+
+
+def _plant_settings(plant: _Table, nv: int, robot: RobotModel | None) -> PlantSettings:
+    """Return the plant of a ``[plant]`` table (see :func:`specs_from_tables`)."""
+    friction = _plant_friction(plant, nv, robot)
+    noise = None
+    if "torque_noise_std" in plant:
+        std = plant.numbers("torque_noise_std", nv)
+        try:
+            noise = TorqueNoise(std=np.asarray(std))
+        except PathtrackError as exc:
+            raise ConfigError(f"[plant] torque_noise_std: {exc}") from exc
+    link_errors = None
+    bounds = [key for key in ("link_errors_mass", "link_errors_com", "link_errors_inertia")
+              if key in plant]
+    if "link_errors_seed" in plant:
+        defaults = LinkErrors(seed=0)
+        kwargs = {key.removeprefix("link_errors_"): plant.number(
+            key, getattr(defaults, key.removeprefix("link_errors_"))) for key in bounds}
+        seed = plant.integer("link_errors_seed", 0)
+        try:
+            link_errors = LinkErrors(seed=seed, **kwargs)
+        except PathtrackError as exc:
+            raise ConfigError(f"[plant] link errors: {exc}") from exc
+    elif bounds:
+        raise ConfigError(f"[plant] {bounds[0]} needs link_errors_seed (an integer >= 0, the "
+                          f"seed of the random link errors)")
+    mass_scale = plant.number("mass_scale", 1.0)
+    payload = plant.number("payload", 0.0)
+    offset = plant.numbers("payload_offset", 3, (0.0, 0.0, 0.0))
+    substeps = plant.integer("substeps", 4)
+    try:
+        return PlantSettings(
+            disturbances=Disturbances(friction=friction, noise=noise),
+            mass_scale=mass_scale,
+            payload=payload,
+            payload_offset=offset,  # type: ignore[arg-type]
+            link_errors=link_errors,
+            substeps=substeps,
+        )
+    except PathtrackError as exc:
+        raise ConfigError(f"[plant]: {exc}") from exc
+
+
+def specs_from_tables(
+    tables: Mapping[str, object], nv: int, *, robot: RobotModel | None = None
+) -> list[RunSpec]:
+    """Return the runs an experiment file's ``[controller]``, ``[plant]``, ``[initial]``
+    and ``[run]`` tables describe: the ``kind`` controller, then each of ``compare``.
+
+    ``[plant]`` keys (all optional): ``friction = "default"`` (the robot's, see
+    :func:`~pathtrack.sim.default_friction`), ``paper_friction = true`` or
+    ``friction_coulomb`` / ``friction_viscous`` (nv numbers each, [N m], [N m s/rad]),
+    at most one of these; ``friction_scale`` (a factor on that friction, or on the
+    robot's default one if none is given); ``mass_scale``; ``payload`` [kg] and
+    ``payload_offset`` ([x, y, z] in the tool frame, [m]); ``link_errors_seed`` with
+    the optional bounds ``link_errors_mass``, ``link_errors_com``,
+    ``link_errors_inertia`` (see :class:`LinkErrors`); ``torque_noise_std`` (nv
+    numbers, [N m]); ``substeps``. ``[controller]`` takes ``correction = true|false``
+    or a ``[controller.correction]`` table of
+    :class:`~pathtrack.control.estimation.CorrectionSettings` fields.
+
+    Args:
+        tables: The parsed experiment file.
+        nv: Number of joint velocities (the length of per-joint lists).
+        robot: The controller's robot: needed for ``friction = "default"`` and for
+            ``friction_scale`` without a friction.
+
+    Raises:
+        ConfigError: On an unknown key or a value of the wrong kind (naming the key).
+    """
+    controller = _Table(tables.get("controller"), "controller", _CONTROLLER_KEYS)
+    plant = _Table(tables.get("plant"), "plant", _PLANT_KEYS)
+    initial = _Table(tables.get("initial"), "initial", _INITIAL_KEYS)
+    run_table = _Table(tables.get("run"), "run", _RUN_KEYS)
+    try:
+        kinds = [ControllerKind(controller.string("kind", "proposed"))]
+        kinds += [ControllerKind(k) for k in controller.strings("compare")]
+        speed_law = SpeedLaw(controller.string("speed_law", "controllable"))
     except ValueError as exc:
         raise ConfigError(
             f"[controller]: {exc}; controllers: {[k.value for k in ControllerKind]}, "
@@ -269,45 +628,35 @@ def specs_from_tables(tables: Mapping[str, object], nv: int) -> list[RunSpec]:
         ) from exc
     defaults = DEFAULT_GAINS
     gains = TrackingGains(
-        kp=controller.get("kp", defaults.kp),  # type: ignore[arg-type]
-        kv=controller.get("kv", defaults.kv),  # type: ignore[arg-type]
-        ki=controller.get("ki", defaults.ki),  # type: ignore[arg-type]
-        ks=float(controller.get("ks", defaults.ks)),  # type: ignore[arg-type]
+        kp=controller.gain("kp", defaults.kp),
+        kv=controller.gain("kv", defaults.kv),
+        ki=controller.gain("ki", defaults.ki),
+        ks=controller.number("ks", defaults.ks),
     )
-    friction = None
-    if plant.get("paper_friction"):
-        friction = PAPER_FRICTION_PLANAR2
-    elif "friction_coulomb" in plant or "friction_viscous" in plant:
-        friction = JointFriction(
-            coulomb=np.asarray(plant.get("friction_coulomb", np.zeros(nv)), dtype=float),
-            viscous=np.asarray(plant.get("friction_viscous", np.zeros(nv)), dtype=float),
-        )
-    noise = None
-    if "torque_noise_std" in plant:
-        noise = TorqueNoise(std=np.asarray(plant["torque_noise_std"], dtype=float))
-    plant_settings = PlantSettings(
-        disturbances=Disturbances(friction=friction, noise=noise),
-        mass_scale=float(plant.get("mass_scale", 1.0)),  # type: ignore[arg-type]
-        payload=float(plant.get("payload", 0.0)),  # type: ignore[arg-type]
-        substeps=int(plant.get("substeps", 4)),  # type: ignore[call-overload]
-    )
+    correction = (_correction_settings(controller.values["correction"])
+                  if "correction" in controller else CorrectionSettings())
+    plant_settings = _plant_settings(plant, nv, robot)
     start = InitialCondition(
-        x_offset=tuple(float(v) for v in initial.get("x_offset", ())),  # type: ignore[union-attr]
-        sd=float(initial.get("sd", 0.0)),  # type: ignore[arg-type]
+        x_offset=initial.numbers("x_offset"),
+        sd=initial.number("sd", 0.0),
     )
-    t_max = run_table.get("t_max")
+    dt = run_table.number("dt", 1e-3)
+    if dt <= 0:
+        raise run_table.fail("dt", "a control period > 0 s")
+    t_max = run_table.number("t_max", 0.0) if "t_max" in run_table else None
     return [
         RunSpec(
-            case=str(run_table.get("case", "experiment")),
+            case=run_table.string("case", "experiment"),
             controller=kind,
             gains=gains,
             plant=plant_settings,
             initial=start,
             speed_law=speed_law,
-            solver=str(controller.get("solver", "daqp")),
-            dt=float(run_table.get("dt", 1e-3)),  # type: ignore[arg-type]
-            t_max=None if t_max is None else float(t_max),  # type: ignore[arg-type]
-            seed=int(run_table.get("seed", 0)),  # type: ignore[call-overload]
+            solver=controller.string("solver", "daqp"),
+            correction=correction,
+            dt=dt,
+            t_max=t_max,
+            seed=run_table.integer("seed", 0),
         )
         for kind in kinds
     ]

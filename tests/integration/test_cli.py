@@ -81,3 +81,93 @@ def test_track_writes_one_standalone_page_per_run(tmp_path, capsys):
     at = header.index("controller")
     assert sorted(row[at:].split()[0] for row in rows) == [
         "conventional", "proposed", "time_scaling"]
+
+
+def test_demo_runs_the_model_error_case(tmp_path, capsys):
+    out = tmp_path / "demo.json"
+    assert main(["demo", "--case", "model_error", "--quiet", "--json", str(out)]) == 0
+    assert "model_error" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert [r["case"] for r in data["runs"]] == ["model_error"] * 4
+    by_key = {(r["controller"], r["gains"]["kp"]): r for r in data["runs"]}
+    for kp in (10000.0, 40000.0):
+        proposed, conventional = by_key[("proposed", kp)], by_key[("conventional", kp)]
+        assert proposed["finished"] and proposed["max_path_error_mm"] < 1.0
+        assert conventional["max_path_error_mm"] > 10
+
+
+_PLANAR3_MATRIX_GAINS = """
+[robot]
+name = "planar3"
+tool_frame = "tool"
+[path]
+type = "heading"
+heading = 0.0
+[path.position]
+type = "frenet"
+waypoints = [[0.45, -0.15], [0.52, 0.0], [0.45, 0.12], [0.32, 0.16], [0.25, 0.05]]
+[start]
+q = [-0.6, 1.2, -0.6]
+[planner]
+grid_points = 200
+[controller]
+# (m - 1, m - 1) gains: the proposed controller's only (the conventional one's are (m, m))
+kind = "proposed"
+kp = [[1e4, 0.0], [0.0, 2e4]]
+kv = [200.0, 300.0]
+[run]
+case = "matrix"
+t_max = 0.2
+"""
+
+
+def test_track_with_matrix_gains(tmp_path, capsys):
+    path = tmp_path / "matrix.toml"
+    path.write_text(_PLANAR3_MATRIX_GAINS)
+    runs_dir = tmp_path / "runs"
+    assert main(["track", str(path), "--save-runs", str(runs_dir)]) == 0
+    captured = capsys.readouterr()
+    assert "Kp=[[10000,0],[0,20000]]" in captured.err  # the progress label
+    rows = [line for line in captured.out.splitlines() if line.startswith("matrix ")]
+    assert len(rows) == 1 and " 20000 " in rows[0]  # the largest entry
+    assert [p.name for p in runs_dir.glob("matrix_*.npz")] == [
+        "matrix_proposed_kp10000_0_0_20000.npz"]
+    from types import SimpleNamespace
+
+    from pathtrack._cli_play import _page_name
+    from pathtrack.experiment import load_experiment
+    from pathtrack.runs import specs_from_tables
+
+    experiment = load_experiment(path)
+    spec = specs_from_tables(experiment.tables, experiment.robot.nv)[0]
+    assert _page_name(SimpleNamespace(spec=spec)) == "matrix_proposed_kp10000_0_0_20000.html"
+
+
+_PAPER_COARSE = """
+[robot]
+name = "planar2"
+torque_limits = [2.0, 1.0]
+[path]
+type = "polar"
+center = [0.4, 0.0]
+radius = 0.1
+[start]
+q = [-0.5, 1.2]
+[planner]
+grid_points = 200
+"""
+
+
+def test_plan_honours_the_planner_uncertainty_table(tmp_path, capsys):
+    durations = {}
+    for name, extra in (("nominal", ""),
+                        ("robust", "[planner.uncertainty]\nmass_scale = [1.0, 1.3]\n"
+                                   "payload = [0.0, 0.1]\n")):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(_PAPER_COARSE + extra)
+        out = tmp_path / f"{name}.json"
+        assert main(["plan", str(path), "--json", str(out)]) == 0
+        durations[name] = json.loads(out.read_text())["duration_s"]
+    assert durations["nominal"] == pytest.approx(0.7588, abs=5e-3)
+    # heavier arms need more time; the robust plan is within the limits of every one
+    assert durations["robust"] > durations["nominal"] * 1.05

@@ -149,6 +149,10 @@ class ModelEstimator:
         self._diag = np.arange(nv)
         self._eps = self.settings.coulomb_smoothing
         self._lambda = float(self.settings.forgetting)
+        # bodies whose inertia is estimated (a massless body in the URDF stays as it is)
+        self._active = [j for j in range(self.n_bodies)
+                        if self.nominal[_PARAMS_PER_BODY * j] > 0.0]
+        self.projections = 0
         self.reset()
 
     def _prior_information(self, robot: RobotModel) -> FloatArray:
@@ -262,19 +266,31 @@ class ModelEstimator:
         return change
 
     def _consistent(self, phi: FloatArray) -> FloatArray:
-        """Return ``phi``, or the largest step towards it from the current estimate that
-        keeps every body physically consistent (halving up to 20 times)."""
+        """Return ``phi`` made physically consistent.
+
+        Friction is clipped (Coulomb ``>= 0``, viscous no lower than cancels the
+        model's). If a body's inertial parameters are not consistent, they are
+        replaced by the consistent parameters closest to ``phi`` in the metric of
+        the posterior information ``R + P0^-1``: a move along directions the data
+        does not see (a thin link's inertia about its own axis, say) costs nothing,
+        so the fit to the measured torques is kept. The consistent set is convex
+        (positive semi-definite pseudo-inertias: Wensing, Kim and Slotine 2017), so a
+        log-barrier Newton method finds that point.
+        """
         if self._n_friction:
             nv, base = self.nv, self.n_inertial
             phi[base: base + nv] = np.maximum(phi[base: base + nv], 0.0)
             phi[base + nv:] = np.maximum(phi[base + nv:], -self._viscous_model)
-        current = self.estimate
-        step = phi - current
-        for _ in range(20):
-            if self._physical(current + step):
-                return current + step
-            step *= 0.5
-        return current.copy()
+        if self._physical(phi):
+            return phi
+        n = self.n_inertial
+        info = (self._R + self._prior_info)[:n, :n]
+        try:
+            phi[:n] = _closest_consistent(phi[:n], info, self.estimate[:n], self._active)
+        except np.linalg.LinAlgError:
+            phi[:n] = self.estimate[:n]
+        self.projections += 1
+        return phi
 
     def _physical(self, phi: FloatArray) -> bool:
         """True if every body has a positive mass and a pseudo-inertia that is positive
@@ -330,6 +346,83 @@ class ModelEstimator:
         return self.estimate[: self.n_inertial].copy()
 
 
+#: Dynamic parameters whose pseudo-inertia is the identity (1 kg, ``I = 2 E``): the
+#: direction that thickens a body into the interior of the consistent set.
+_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0, 2.0, 0.0, 2.0, 0.0, 0.0, 2.0])
+
+
+def _closest_consistent(
+    target: FloatArray, info: FloatArray, start: FloatArray, active: list[int]
+) -> FloatArray:
+    """Return consistent parameters minimising ``(theta - target)^T info (theta - target)``.
+
+    The consistent set (every active body's pseudo-inertia positive semi-definite,
+    Wensing et al. 2017) is convex and the objective quadratic, so a log-barrier
+    Newton method finds the global minimum: ``-t sum_j log det P_j(theta)`` added,
+    ``t`` lowered tenfold six times, a few damped Newton steps each (``P_j`` is
+    linear in ``theta``, so gradient and Hessian of the barrier are closed-form).
+    It starts from ``start`` thickened to the interior; bodies not in ``active``
+    keep ``start``'s values.
+    """
+    k = _PARAMS_PER_BODY
+    idx = np.concatenate([np.arange(k * j, k * (j + 1)) for j in active])
+    Lam = info[np.ix_(idx, idx)]
+    goal = target[idx]
+    theta = start[idx].copy()
+    for i in range(len(active)):
+        block = slice(k * i, k * (i + 1))
+        trace = abs(float(np.trace(_pseudo_inertia(theta[block]))))
+        theta[block] += 1e-3 * trace * _IDENTITY
+
+    def barrier(x: FloatArray) -> tuple[float, FloatArray, FloatArray] | None:
+        value, grad, hess = 0.0, np.zeros(x.size), np.zeros((x.size, x.size))
+        for i in range(len(active)):
+            block = slice(k * i, k * (i + 1))
+            P = _pseudo_inertia(x[block])
+            try:
+                C = np.linalg.cholesky(P)
+            except np.linalg.LinAlgError:
+                return None
+            value -= 2.0 * float(np.sum(np.log(np.diag(C))))
+            Pinv = np.linalg.inv(P)
+            A = np.einsum("ij,kjl->kil", Pinv, _BASIS)  # P^-1 E_k, (10, 4, 4)
+            grad[block] = -np.einsum("kii->k", A)
+            hess[block, block] = np.einsum("kij,lji->kl", A, A)
+        return value, grad, hess
+
+    def objective(x: FloatArray, t: float) -> tuple[float, FloatArray, FloatArray] | None:
+        b = barrier(x)
+        if b is None:
+            return None
+        d = x - goal
+        return 0.5 * float(d.dot(Lam).dot(d)) + t * b[0], Lam.dot(d) + t * b[1], Lam + t * b[2]
+
+    t = 1e-2 * float(np.trace(Lam)) / max(theta.size, 1) * max(float(np.max(np.abs(theta))),
+                                                                 1e-12) ** 2
+    for _ in range(7):
+        for _ in range(8):
+            current = objective(theta, t)
+            if current is None:
+                break
+            f, g, H = current
+            step = np.linalg.solve(H, -g)
+            alpha = 1.0
+            for _ in range(30):  # backtracking: stay inside, decrease the objective
+                trial = objective(theta + alpha * step, t)
+                if trial is not None and trial[0] <= f + 1e-4 * alpha * float(g.dot(step)):
+                    break
+                alpha *= 0.5
+            else:
+                break
+            theta = theta + alpha * step
+            if -float(g.dot(step)) < 1e-12 * max(abs(f), 1e-30):
+                break
+        t *= 0.1
+    out = start.copy()
+    out[idx] = theta
+    return out
+
+
 def _point_mass_parameters(model: pin.Model, frame_id: int) -> FloatArray:
     """Dynamic parameters of 1 kg at ``frame_id``, in its body's block, shape ``(10 n_bodies,)``."""
     frame = model.frames[frame_id]
@@ -355,3 +448,7 @@ def _pseudo_inertia(p: FloatArray) -> FloatArray:
     out[3, :3] = h
     out[3, 3] = m
     return out
+
+
+#: ``E_k`` with ``pseudo_inertia(theta) = sum_k theta_k E_k``, shape ``(10, 4, 4)``.
+_BASIS = np.array([_pseudo_inertia(e) for e in np.eye(_PARAMS_PER_BODY)])

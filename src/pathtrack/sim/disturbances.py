@@ -5,6 +5,7 @@ the simulated arm while the planner and the controllers use a friction-free
 model; :data:`PAPER_FRICTION_PLANAR2` is that friction. A plant model that
 differs from the controller's (payload, mass errors) is built with
 :func:`pathtrack.sim.with_payload` and :func:`pathtrack.sim.with_scaled_masses`.
+:func:`default_friction` gives a plausible friction for every robot of the registry.
 
 Friction model
 --------------
@@ -29,12 +30,16 @@ accurate). The price: below the Coulomb level a joint creeps at
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.exceptions import ModelError, ShapeError
+
+if TYPE_CHECKING:
+    from pathtrack.robot.model import RobotModel
 
 DEFAULT_SMOOTHING = 1e-2
 """Default velocity scale ``eps`` of the smooth sign ``tanh(v / eps)``, in [rad/s]."""
@@ -128,6 +133,68 @@ class JointFriction:
 
 PAPER_FRICTION_PLANAR2 = JointFriction.paper_planar2()
 """The paper's joint friction for planar2 (Section V), with the default smoothing."""
+
+DEFAULT_FRICTION: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
+    # name: (Coulomb [N m], viscous [N m s/rad]), one value per joint of the robot as
+    # load_robot(name) builds it (registry's locked joints locked). Not identified
+    # values: planar2 is the paper's (10 % of the limits); the others are about 2-4 %
+    # of the URDF's effort limit for the Coulomb level and the same number per rad/s
+    # for the viscous coefficient.
+    "planar2": ((0.2, 0.1), (0.4, 0.2)),
+    "planar3": ((0.1, 0.05, 0.02), (0.1, 0.05, 0.02)),  # limits 3, 1.5, 0.5
+    "ur3": ((10.0, 10.0, 4.5, 1.6, 1.6, 1.6), (10.0, 10.0, 4.5, 1.6, 1.6, 1.6)),  # 330/150/54
+    "ur5": ((4.5, 4.5, 4.5, 0.8, 0.8, 0.8), (4.5, 4.5, 4.5, 0.8, 0.8, 0.8)),  # 150/28
+    "ur10": ((10.0, 10.0, 4.5, 1.6, 1.6, 1.6), (10.0, 10.0, 4.5, 1.6, 1.6, 1.6)),  # 330/150/54
+    "panda": ((1.7, 1.7, 1.7, 1.7, 0.25, 0.25, 0.25),
+              (1.7, 1.7, 1.7, 1.7, 0.25, 0.25, 0.25)),  # 87/12
+    "kinova": ((1.2, 2.4, 1.2, 0.6, 0.6, 0.6), (1.2, 2.4, 1.2, 0.6, 0.6, 0.6)),  # 40/80/40/20
+    "xarm7": ((1.5, 1.5, 0.9, 0.9, 0.9, 0.6, 0.6),
+              (1.5, 1.5, 0.9, 0.9, 0.9, 0.6, 0.6)),  # 50/50/30/30/30/20/20
+    "z1": ((0.9, 1.8, 0.9, 0.9, 0.9, 0.9), (0.9, 1.8, 0.9, 0.9, 0.9, 0.9)),  # 30/60/30
+    "so101": ((0.3, 0.3, 0.3, 0.3, 0.3), (0.3, 0.3, 0.3, 0.3, 0.3)),  # 10
+}
+"""Default joint friction per robot name (see :func:`default_friction`)."""
+
+
+def default_friction(robot: RobotModel, smoothing: float = DEFAULT_SMOOTHING) -> JointFriction:
+    """Return a plausible joint friction for a robot of the registry, by its name.
+
+    planar2 gets the paper's friction (:data:`PAPER_FRICTION_PLANAR2`); the other
+    names of :func:`pathtrack.robot.robot_names` get the values of
+    :data:`DEFAULT_FRICTION` (Coulomb levels about 2-4 % of the URDF's effort
+    limits, viscous coefficients of the same number per rad/s). They are
+    plausible magnitudes for a plant the controller does not know, not
+    identified values.
+
+    Args:
+        robot: The robot; its ``name`` selects the entry and its ``nv`` must match.
+        smoothing: Velocity scale of the smooth sign, in [rad/s].
+
+    Returns:
+        The friction, Coulomb and viscous parts of shape ``(nv,)``.
+
+    Raises:
+        ModelError: If the name has no entry, or the robot has another number of
+            joints than the entry (e.g. panda with its fingers unlocked).
+
+    Example:
+        >>> friction = default_friction(load_robot("ur5"))   # coulomb[0] == 4.5 N m
+    """
+    entry = DEFAULT_FRICTION.get(robot.name)
+    if entry is None:
+        raise ModelError(
+            f"no default friction for robot {robot.name!r}; default friction exists for "
+            f"{sorted(DEFAULT_FRICTION)}: give the friction explicitly (JointFriction, or "
+            "friction_coulomb / friction_viscous in an experiment's [plant] table)"
+        )
+    coulomb, viscous = entry
+    if len(coulomb) != robot.nv:
+        raise ModelError(
+            f"the default friction of {robot.name!r} has {len(coulomb)} joints (the robot "
+            f"as load_robot({robot.name!r}) builds it) but this model has nv = {robot.nv}; "
+            "give the friction explicitly"
+        )
+    return JointFriction(coulomb=coulomb, viscous=viscous, smoothing=smoothing)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
