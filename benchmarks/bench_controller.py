@@ -28,6 +28,7 @@ Run: ``python benchmarks/bench_controller.py [--json OUT] [--repeats K] [--cases
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -54,7 +55,8 @@ def _setup(name: str):
     if name == "paper":
         spec = runs.paper_runs(controllers=(runs.ControllerKind.PROPOSED,))[0]  # friction
     else:
-        spec = runs.specs_from_tables(experiment.tables, experiment.robot.nv)[0]
+        spec = runs.specs_from_tables(experiment.tables, experiment.robot.nv,
+                                      robot=experiment.robot)[0]
     return experiment, dynamics, plan, spec
 
 
@@ -71,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="replays per solver")
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
     parser.add_argument("--solvers", nargs="+", default=SOLVERS, choices=SOLVERS)
+    parser.add_argument("--correction", choices=("on", "off", "both"), default="both",
+                        help="online model correction of the replayed controller")
     args = parser.parse_args(argv)
     rows, sims, cases = [], [], []
     for name in args.cases:
@@ -94,16 +98,21 @@ def main(argv: list[str] | None = None) -> int:
         cases.append((name, experiment, dynamics, plan, spec, states))
     # Repeats outermost, round-robin over cases and solvers: a slow spell of the
     # machine (seconds long) then spoils one repeat of each row, not all of one row's.
-    timings = {(case[0], solver): {"dyn": [], "step": [], "qp": [], "best": math.inf,
-                                   "projected": 0}
-               for case in cases for solver in args.solvers}
+    rows_of = [(solver, correction) for solver in args.solvers
+               for correction in {"on": (True,), "off": (False,),
+                                  "both": (True, False)}[args.correction]]
+    timings = {(case[0], solver, correction): {"dyn": [], "step": [], "qp": [],
+                                               "best": math.inf, "projected": 0}
+               for case in cases for solver, correction in rows_of}
     for _ in range(args.repeats):
         for name, _experiment, dynamics, plan, spec, states in cases:
-            for solver in args.solvers:
-                timing = timings[name, solver]
+            for solver, correction in rows_of:
+                timing = timings[name, solver, correction]
                 # Pass 1: the controller alone, exactly as in the closed loop.
-                controller = PathTrackingController(dynamics, plan.profile, spec.gains,
-                                                    dt=spec.dt, solver=solver)
+                controller = PathTrackingController(
+                    dynamics, plan.profile, spec.gains, dt=spec.dt, solver=solver,
+                    joint_path=plan.joint_path,
+                    correction=dataclasses.replace(spec.correction, enabled=correction))
                 controller.reset(states[0])
                 hints, repeat_t = [], []
                 for state in states:
@@ -127,9 +136,11 @@ def main(argv: list[str] | None = None) -> int:
                     timing["dyn"].append(time.perf_counter() - t0)
                     hint = next_hint
     for name, experiment, *_ in cases:
-        for solver in args.solvers:
-            timing = timings[name, solver]
+        for solver, correction in rows_of:
+            timing = timings[name, solver, correction]
             row = {"case": name, "robot": experiment.robot.name, "solver": solver,
+                   "correction": correction,
+                   "step_mean_us": float(np.mean(timing["step"]) * 1e6),
                    "steps": len(timing["step"]), "projected_steps": timing["projected"],
                    "step_best_repeat_median_us": timing["best"]}
             for key, values in (("step", timing["step"]), ("dynamics", timing["dyn"]),
@@ -141,12 +152,14 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(row)
     print("controller step (us; medians over all repeats, 'best' = the fastest repeat's "
           "median; qp over the projected steps only)")
-    print(f"{'case':<8} {'solver':<9} {'steps':>6} {'proj':>5} {'step med':>9} {'best':>7} "
-          f"{'step p99':>9} {'dyn med':>8} {'qp med':>8} {'qp p99':>8} {'rest med':>9}")
+    print(f"{'case':<8} {'solver':<9} {'corr':<4} {'steps':>6} {'proj':>5} {'step med':>9} "
+          f"{'best':>7} {'mean':>7} {'step p99':>9} {'dyn med':>8} {'qp med':>8} {'qp p99':>8} "
+          f"{'rest med':>9}")
     for r in rows:
-        print(f"{r['case']:<8} {r['solver']:<9} {r['steps']:>6} {r['projected_steps']:>5} "
+        print(f"{r['case']:<8} {r['solver']:<9} {'on' if r['correction'] else 'off':<4} "
+              f"{r['steps']:>6} {r['projected_steps']:>5} "
               f"{r['step_median_us']:>9.1f} {r['step_best_repeat_median_us']:>7.1f} "
-              f"{r['step_p99_us']:>9.1f} "
+              f"{r['step_mean_us']:>7.1f} {r['step_p99_us']:>9.1f} "
               f"{r['dynamics_median_us']:>8.1f} {r['qp_median_us']:>8.1f} {r['qp_p99_us']:>8.1f} "
               f"{r['rest_median_us']:>9.1f}")
     print("\nsimulator (closed loop with the proposed controller, daqp)")

@@ -27,6 +27,7 @@ import numpy as np
 
 from pathtrack.arrays import FloatArray
 from pathtrack.control.base import ControlStatus
+from pathtrack.control.path_tracking import Arrival
 from pathtrack.exceptions import ShapeError
 from pathtrack.paths.base import PathCoordinates
 from pathtrack.robot.model import RobotModel
@@ -58,9 +59,12 @@ class RunSummary:
             arm that has arrived is at rest.
         final_progress: ``lambda`` of eq (25) at the last sample, [-] (NaN if the
             controller reports none).
-        end_reason: Why the run ended: ``"arrived"`` (FINISHED: ``lambda = 1``, at
-            rest, on the path), ``"time limit"`` (with the state it was in), or the
-            failure that stopped it early (the rollout then holds what was recorded).
+        end_reason: Why the run ended: ``"arrived"`` (FINISHED at rest and on the
+            path, by :class:`~pathtrack.control.path_tracking.Arrival`'s default
+            bounds), ``"finished ... off the path"`` or ``"finished moving"`` (a
+            controller that reported FINISHED elsewhere, e.g. the conventional one at
+            the end of its time law), ``"time limit"`` (with the state it was in), or
+            the failure that stopped it early (the rollout then holds what was recorded).
     """
 
     max_path_error_mm: float
@@ -270,6 +274,15 @@ def end_reason(rollout: Rollout, position: FloatArray | None = None) -> str:
         position: Its position path errors in [m], shape ``(K,)``, for the message.
     """
     if rollout.finished:
+        # the controller's word, checked against the proposed controller's arrival rule
+        # (Arrival's defaults): the conventional one finishes when its time law ends
+        rule = Arrival()
+        error = math.nan if position is None else float(position[-1])
+        speed = float(np.max(np.abs(rollout.v[-1])))
+        if error > rule.path_error:
+            return f"finished {error * 1e3:.3g} mm off the path"
+        if speed > rule.joint_speed:
+            return f"finished moving: joints at up to {speed:.3g} rad/s"
         return "arrived"
     stored = rollout.metadata.get("end_reason")
     if stored:

@@ -145,8 +145,11 @@ class ModelEstimator:
         self._prior_mean = self._prior_info.dot(self.nominal)
         self._prior_scale = 1.0 / np.sqrt(np.diag(self._prior_info))
         self._viscous_model = np.diag(robot.friction).copy()
-        self._A = np.zeros((nv, self.n_params))
         self._diag = np.arange(nv)
+        self._coulomb_cols = self.n_inertial + self._diag
+        self._viscous_cols = self.n_inertial + nv + self._diag
+        # configurations that interpolate linearly (revolute and prismatic joints only)
+        self._flat = model.nq == model.nv
         self._eps = self.settings.coulomb_smoothing
         self._lambda = float(self.settings.forgetting)
         # bodies whose inertia is estimated (a massless body in the URDF stays as it is)
@@ -202,6 +205,7 @@ class ModelEstimator:
         self._R = np.zeros((p, p))
         self._z = np.zeros(p)
         self._samples = 0
+        self._queue: list[tuple] = []
         self.estimate = self.nominal.copy()
         self._write(self.estimate)
 
@@ -221,32 +225,50 @@ class ModelEstimator:
     ) -> None:
         """Add the period from ``(q0, v0)`` to ``(q1, v1)`` under the held torque ``tau``.
 
+        The period is queued (the arrays are kept, not copied: do not modify them)
+        and its regression rows are built and folded into the normal equations at
+        the next :meth:`update`, for all queued periods at once: the control step
+        between two updates pays nothing.
+
         Args:
             q0, v0: State at the start of the period, shapes ``(nq,)``, ``(nv,)``.
             tau: Torque held over the period, shape ``(nv,)``, in [N m].
             q1, v1: State at its end.
             dt: The period, in [s].
         """
-        model, data = self._model, self._data
-        q = pin.interpolate(model, q0, q1, 0.5)
-        v = 0.5 * (v0 + v1)
-        a = (v1 - v0) * (1.0 / dt)
-        A = self._A
-        A[:, : self.n_inertial] = pin.computeJointTorqueRegressor(model, data, q, v, a)
-        y = tau - self._viscous_model * v
-        if self._n_friction:
-            nv, idx, base = self.nv, self._diag, self.n_inertial
-            A[idx, base + idx] = np.tanh(v * (1.0 / self._eps))
-            A[idx, base + nv + idx] = v
-        w = self._weight
-        Aw = A * w[:, None]
-        yw = y * w
-        if self._lambda < 1.0:
-            self._R *= self._lambda
-            self._z *= self._lambda
-        self._R += Aw.T.dot(Aw)
-        self._z += Aw.T.dot(yw)
+        self._queue.append((q0, v0, tau, q1, v1, dt))
         self._samples += 1
+
+    def _fold(self) -> None:
+        """Build the queued periods' rows and fold them into ``R = sum A^T A`` and
+        ``z = sum A^T y`` (rows weighted by the inverse torque limits)."""
+        queue = self._queue
+        if not queue:
+            return
+        nv, n_inertial = self.nv, self.n_inertial
+        count = len(queue)
+        rows = np.zeros((count * nv, self.n_params))
+        y = np.empty(count * nv)
+        model, data = self._model, self._data
+        regressor = pin.computeJointTorqueRegressor
+        for k, (q0, v0, tau, q1, v1, dt) in enumerate(queue):
+            lo = k * nv
+            q = 0.5 * (q0 + q1) if self._flat else pin.interpolate(model, q0, q1, 0.5)
+            v = 0.5 * (v0 + v1)
+            rows[lo: lo + nv, :n_inertial] = regressor(model, data, q, v, (v1 - v0) / dt)
+            y[lo: lo + nv] = tau - self._viscous_model * v
+            if self._n_friction:
+                block = rows[lo: lo + nv]
+                block[self._diag, self._coulomb_cols] = np.tanh(v / self._eps)
+                block[self._diag, self._viscous_cols] = v
+        weight = np.tile(self._weight, count)
+        A = rows * weight[:, None]
+        if self._lambda < 1.0:
+            self._R *= self._lambda**count
+            self._z *= self._lambda**count
+        self._R += A.T.dot(A)
+        self._z += A.T.dot(y * weight)
+        queue.clear()
 
     def update(self) -> float:
         """Solve for the estimate and write it into :attr:`robot`.
@@ -255,6 +277,7 @@ class ModelEstimator:
             The largest change of a parameter, relative to its prior standard
             deviation (its conditional one, ``1 / sqrt(P0^-1_kk)``) [-].
         """
+        self._fold()
         try:
             phi = np.linalg.solve(self._R + self._prior_info, self._z + self._prior_mean)
         except np.linalg.LinAlgError:
@@ -296,16 +319,12 @@ class ModelEstimator:
         """True if every body has a positive mass and a pseudo-inertia that is positive
         semi-definite to ``1e-3`` of its trace (a rotational inertia about the COM that a
         real mass distribution can have; a URDF's thin rod sits on that boundary)."""
-        for j in range(self.n_bodies):
-            p = phi[_PARAMS_PER_BODY * j: _PARAMS_PER_BODY * (j + 1)]
-            if self.nominal[_PARAMS_PER_BODY * j] <= 0.0:
-                continue  # a massless body in the URDF: nothing to keep consistent
-            if p[0] <= 0.0:
-                return False
-            pseudo = _pseudo_inertia(p)
-            if np.linalg.eigvalsh(pseudo)[0] < -1e-3 * np.trace(pseudo):
-                return False
-        return True
+        blocks = phi[: self.n_inertial].reshape(self.n_bodies, _PARAMS_PER_BODY)[self._active]
+        if np.any(blocks[:, 0] <= 0.0):
+            return False
+        pseudo = blocks.dot(_BASIS.reshape(_PARAMS_PER_BODY, 16)).reshape(-1, 4, 4)
+        lowest = np.linalg.eigvalsh(pseudo)[:, 0]
+        return bool(np.all(lowest >= -1e-3 * np.einsum("kii->k", pseudo)))
 
     def _write(self, phi: FloatArray) -> None:
         model = self._model
@@ -323,22 +342,24 @@ class ModelEstimator:
         self._coulomb_list = self.coulomb.tolist()
         self._viscous_list = self.viscous.tolist()
 
-    def friction_torque(self, v: list[float], direction: list[float]) -> list[float]:
+    def friction_torque(self, v: list[float], forward: list[float], scale: float) -> list[float]:
         """Return the estimated friction torque the model lacks, as floats.
 
         Args:
             v: Joint velocity, ``nv`` floats, in [rad/s].
-            direction: Joint velocity of forward motion along the path (``q'`` at
-                the current ``s``, scaled to the creep speed), ``nv`` floats: where a
-                joint is slower than the creep speed the Coulomb term takes this
+            forward: Joint velocity direction of forward motion along the path (``q'``
+                at the current ``s``), ``nv`` floats.
+            scale: Factor taking ``forward`` to the creep speed. Where a joint is
+                slower than ``scale * forward`` the Coulomb term takes that
                 direction, so that the command breaks static friction at rest.
         """
-        eps = self._eps
+        inv_eps = 1.0 / self._eps
+        tanh = math.tanh
         out = []
-        for c, d, vi, di in zip(self._coulomb_list, self._viscous_list, v, direction,
-                                strict=True):
+        for c, d, vi, fi in zip(self._coulomb_list, self._viscous_list, v, forward, strict=True):
+            di = fi * scale
             w = vi if abs(vi) >= abs(di) else di
-            out.append(c * math.tanh(w / eps) + d * vi)
+            out.append(c * tanh(w * inv_eps) + d * vi)
         return out
 
     def inertial_parameters(self) -> FloatArray:
@@ -359,65 +380,76 @@ def _closest_consistent(
     The consistent set (every active body's pseudo-inertia positive semi-definite,
     Wensing et al. 2017) is convex and the objective quadratic, so a log-barrier
     Newton method finds the global minimum: ``-t sum_j log det P_j(theta)`` added,
-    ``t`` lowered tenfold six times, a few damped Newton steps each (``P_j`` is
+    ``t`` lowered a hundredfold three times, a few damped Newton steps each (``P_j`` is
     linear in ``theta``, so gradient and Hessian of the barrier are closed-form).
-    It starts from ``start`` thickened to the interior; bodies not in ``active``
-    keep ``start``'s values.
+    It starts from ``start``: thickened to the interior and with the whole schedule,
+    or, when ``start`` is already interior (the previous projection), at the last
+    barrier weight only. Bodies not in ``active`` keep ``start``'s values.
     """
     k = _PARAMS_PER_BODY
     idx = np.concatenate([np.arange(k * j, k * (j + 1)) for j in active])
     Lam = info[np.ix_(idx, idx)]
     goal = target[idx]
     theta = start[idx].copy()
-    for i in range(len(active)):
-        block = slice(k * i, k * (i + 1))
-        trace = abs(float(np.trace(_pseudo_inertia(theta[block]))))
-        theta[block] += 1e-3 * trace * _IDENTITY
+    pseudo = [_pseudo_inertia(theta[k * i: k * (i + 1)]) for i in range(len(active))]
+    interior = all(np.linalg.eigvalsh(P)[0] > 1e-9 * abs(np.trace(P)) for P in pseudo)
+    if not interior:  # thicken into the interior, then run the whole barrier schedule
+        for i, P in enumerate(pseudo):
+            theta[k * i: k * (i + 1)] += 1e-3 * abs(float(np.trace(P))) * _IDENTITY
 
-    def barrier(x: FloatArray) -> tuple[float, FloatArray, FloatArray] | None:
-        value, grad, hess = 0.0, np.zeros(x.size), np.zeros((x.size, x.size))
-        for i in range(len(active)):
-            block = slice(k * i, k * (i + 1))
-            P = _pseudo_inertia(x[block])
-            try:
-                C = np.linalg.cholesky(P)
-            except np.linalg.LinAlgError:
-                return None
-            value -= 2.0 * float(np.sum(np.log(np.diag(C))))
-            Pinv = np.linalg.inv(P)
-            A = np.einsum("ij,kjl->kil", Pinv, _BASIS)  # P^-1 E_k, (10, 4, 4)
-            grad[block] = -np.einsum("kii->k", A)
-            hess[block, block] = np.einsum("kij,lji->kl", A, A)
-        return value, grad, hess
+    nb = len(active)
+    basis = _BASIS.reshape(k, 16)
+    rows, cols = np.arange(nb)[:, None, None] * k + np.arange(k)[None, :, None], \
+        np.arange(nb)[:, None, None] * k + np.arange(k)[None, None, :]
 
-    def objective(x: FloatArray, t: float) -> tuple[float, FloatArray, FloatArray] | None:
-        b = barrier(x)
-        if b is None:
+    def value(x: FloatArray, t: float) -> tuple[float, FloatArray] | None:
+        P = x.reshape(nb, k).dot(basis).reshape(nb, 4, 4)  # pseudo-inertias, (nb, 4, 4)
+        try:
+            C = np.linalg.cholesky(P)
+        except np.linalg.LinAlgError:
             return None
         d = x - goal
-        return 0.5 * float(d.dot(Lam).dot(d)) + t * b[0], Lam.dot(d) + t * b[1], Lam + t * b[2]
+        return 0.5 * float(d.dot(Lam).dot(d)) - 2.0 * t * float(
+            np.sum(np.log(np.einsum("bii->bi", C)))), P
+
+    def objective(x: FloatArray, t: float) -> tuple[float, FloatArray, FloatArray] | None:
+        evaluated = value(x, t)
+        if evaluated is None:
+            return None
+        f, P = evaluated
+        d = x - goal
+        A = np.einsum("bij,kjl->bkil", np.linalg.inv(P), _BASIS)  # P^-1 E_k, (nb, 10, 4, 4)
+        grad = Lam.dot(d) - t * np.einsum("bkii->bk", A).ravel()
+        hess = Lam.copy()
+        hess[rows, cols] += t * np.einsum("bkij,blji->bkl", A, A)
+        return f, grad, hess
 
     t = 1e-2 * float(np.trace(Lam)) / max(theta.size, 1) * max(float(np.max(np.abs(theta))),
                                                                  1e-12) ** 2
-    for _ in range(7):
-        for _ in range(8):
+    levels = 4
+    if interior:  # a previous projection (interior by the last barrier weight): warm start
+        t *= 1e-6
+        levels = 1
+    for _ in range(levels):
+        for _ in range(10):
             current = objective(theta, t)
             if current is None:
                 break
             f, g, H = current
             step = np.linalg.solve(H, -g)
+            decrement = -float(g.dot(step))
+            if decrement < 1e-10 * max(abs(f), 1e-30):
+                break
             alpha = 1.0
             for _ in range(30):  # backtracking: stay inside, decrease the objective
-                trial = objective(theta + alpha * step, t)
-                if trial is not None and trial[0] <= f + 1e-4 * alpha * float(g.dot(step)):
+                trial = value(theta + alpha * step, t)
+                if trial is not None and trial[0] <= f - 1e-4 * alpha * decrement:
                     break
                 alpha *= 0.5
             else:
                 break
             theta = theta + alpha * step
-            if -float(g.dot(step)) < 1e-12 * max(abs(f), 1e-30):
-                break
-        t *= 0.1
+        t *= 1e-2
     out = start.copy()
     out[idx] = theta
     return out

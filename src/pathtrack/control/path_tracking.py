@@ -262,16 +262,18 @@ class PathTrackingController(Controller):
         # Eq (22) on Python floats: r = M~x xdd, then tau = r + m~s sdd + b~ below.
         sigmas, lower_l, upper_l = m_s.tolist(), lower.tolist(), upper.tolist()
         b_tilde = ps.b_tilde.tolist()
+        shifted = False
         if estimator is not None and estimator.has_friction:
             # the estimated friction joins b~ (eq 17) and shifts the torque box (eq 19)
-            v_list = state.v.tolist()
             hs = ps.H[:, -1].tolist()
             scale = self.correction.creep_speed / (max(map(abs, hs)) or 1.0)
-            friction = estimator.friction_torque(v_list, [h * scale for h in hs])
+            if self._rest_to_rest and s > self._sf:
+                scale = -scale  # past the end the arm is driven back
+            friction = estimator.friction_torque(state.v.tolist(), hs, scale)
             b_tilde = [b + f for b, f in zip(b_tilde, friction, strict=True)]
             lower_l = [t - f for t, f in zip(lower_l, friction, strict=True)]
             upper_l = [t - f for t, f in zip(upper_l, friction, strict=True)]
-            lower, upper = np.array(lower_l), np.array(upper_l)
+            shifted = True
         r = M_x.dot(xdd_c).tolist()
         lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
         status = ControlStatus.OK
@@ -284,6 +286,8 @@ class PathTrackingController(Controller):
                 self._integral = [i + e * dt for i, e in zip(self._integral, error, strict=True)]
         else:
             status = ControlStatus.PROJECTED
+            if shifted:
+                lower, upper = np.array(lower_l), np.array(upper_l)
             reachable = reachable_set(M_x, m_s, lower, upper)
             try:
                 xdd_a = self.projector.project(xdd_c, reachable)
