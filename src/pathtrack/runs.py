@@ -25,6 +25,7 @@ from pathtrack.dynamics.joint_path import solve_ik
 from pathtrack.dynamics.path_dynamics import PathDynamics
 from pathtrack.exceptions import ConfigError, ModelError, PathtrackError, SimulationDiverged
 from pathtrack.metrics import RunSummary, summarize
+from pathtrack.planning.parametric import ParametricTorqueRows
 from pathtrack.planning.planner import Plan
 from pathtrack.robot.model import RobotModel
 from pathtrack.sim import (
@@ -258,6 +259,41 @@ def make_plant(settings: PlantSettings, dynamics: PathDynamics) -> Plant:
     if settings.payload:
         robot = with_payload(robot, settings.payload, settings.payload_offset)
     return Plant(robot, settings.disturbances, substeps=settings.substeps)
+
+
+def plant_minimum_time(
+    settings: PlantSettings,
+    dynamics: PathDynamics,
+    plan: Plan,
+    *,
+    rows: ParametricTorqueRows | None = None,
+) -> float:
+    """Return the simulated arm's own minimum time along the plan's joint path, in [s].
+
+    The planner on the plant's true model, rest to rest at the full torque limits,
+    with its joint friction (Coulomb and viscous; the viscous term iterated to a
+    fixed point, see :meth:`ParametricTorqueRows.minimum_time_profile`) and without
+    the interior margin: the time no controller can beat on that arm.
+
+    Args:
+        settings: The plant (see :func:`make_plant`).
+        dynamics: The controller's model and path.
+        plan: The nominal plan (its joint path is the plant's too: the kinematics agree).
+        rows: The regressor tables of the joint path, to reuse between calls.
+    """
+    plant = make_plant(settings, dynamics)
+    rows = rows if rows is not None else ParametricTorqueRows(dynamics.robot, plan.joint_path)
+    model = plant.robot.model
+    theta = np.concatenate([model.inertias[j].toDynamicParameters()
+                            for j in range(1, model.njoints)])
+    friction = settings.disturbances.friction
+    robot = dynamics.robot
+    profile = rows.minimum_time_profile(
+        theta, robot.tau_min, robot.tau_max,
+        coulomb=None if friction is None else friction.coulomb,
+        viscous=None if friction is None else friction.viscous,
+    )
+    return profile.duration
 
 
 def run(

@@ -27,6 +27,8 @@ import pinocchio as pin
 from pathtrack.arrays import FloatArray
 from pathtrack.dynamics.joint_path import JointPath
 from pathtrack.planning.constraints import PathInequalities
+from pathtrack.planning.profile import PathProfile
+from pathtrack.planning.topp import solve_topp
 from pathtrack.robot.model import RobotModel
 
 __all__ = ["ParametricTorqueRows"]
@@ -105,6 +107,45 @@ class ParametricTorqueRows:
             ref = np.clip(ref, max(floor, 1e-9), None)
             b = b + self._dq[sl] * d / ref[:, None]
         return a, b, c
+
+    def minimum_time_profile(
+        self,
+        theta: npt.ArrayLike,
+        tau_min: FloatArray,
+        tau_max: FloatArray,
+        *,
+        coulomb: npt.ArrayLike | None = None,
+        viscous: npt.ArrayLike | None = None,
+        iterations: int = 8,
+    ) -> PathProfile:
+        """Return the minimum-time profile (rest to rest) of the arm with parameters ``theta``.
+
+        With viscous friction the rows depend on ``sd`` itself; the profile is solved
+        again with the viscous term taken at the last profile's velocity until the
+        duration settles (relative change below 1e-6, at most ``iterations`` solves):
+        the arm's own minimum time, friction included.
+
+        Args:
+            theta: Inertial parameters, shape ``(10 n_bodies,)``.
+            tau_min: Lower torque limits, shape ``(nv,)``, in [N m].
+            tau_max: Upper torque limits, shape ``(nv,)``, in [N m].
+            coulomb: Coulomb levels, shape ``(nv,)``, in [N m].
+            viscous: Viscous coefficients beyond the model's, shape ``(nv,)``.
+            iterations: Largest number of solves.
+        """
+        sd_ref = None
+        profile = None
+        for _ in range(max(int(iterations), 1)):
+            a, b, c = self.coefficients(theta, coulomb=coulomb, viscous=viscous, sd_ref=sd_ref)
+            previous = profile
+            profile = solve_topp(self.s, self.inequalities(a, b, c, tau_min, tau_max))
+            if sd_ref is None and not (np.any(self._viscous_model) or viscous is not None):
+                break
+            if previous is not None and abs(profile.duration - previous.duration) <= \
+                    1e-6 * previous.duration:
+                break
+            sd_ref = np.sqrt(profile.x)
+        return profile
 
     def inequalities(
         self,
