@@ -100,7 +100,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 def _table_header(case_width: int = 14) -> str:
     return (f"{'case':<{case_width}} {'controller':<13} {'Kp':>8} {'max mm':>9} {'rms mm':>8} "
-            f"{'after 0.1s':>10} {'time s':>7} {'done':>5} {'sat':>5} {'peak':>7}")
+            f"{'after 0.1s':>10} {'time s':>7} {'arrived':>7} {'sat':>5} {'peak':>7}")
 
 
 def _row(result: Any, dynamics: Any, case_width: int = 14) -> str:
@@ -113,7 +113,7 @@ def _row(result: Any, dynamics: Any, case_width: int = 14) -> str:
     kp = float(np.max(np.asarray(result.spec.gains.kp, dtype=float)))  # a matrix: its largest
     return (f"{result.spec.case:<{case_width}} {result.spec.controller.value:<13} {kp:>8.0f} "
             f"{s.max_path_error_mm:>9.3f} {s.rms_path_error_mm:>8.3f} {after:>10.3f} "
-            f"{s.completion_time_s:>7.3f} {'yes' if s.finished else 'no':>5} "
+            f"{s.completion_time_s:>7.3f} {'yes' if s.end_reason == 'arrived' else 'no':>7} "
             f"{s.saturated_fraction:>5.2f} {s.peak_torque_ratio:>7.4f}")
 
 
