@@ -5,7 +5,7 @@ tenants; an instruction count does not. For each case a closed-loop run of
 the proposed controller is recorded natively, then replayed through a fresh
 controller under ``valgrind --tool=callgrind`` twice: one pass over the
 states, and two passes (each with a fresh controller). The difference over
-the number of steps is the cost of one ``PathTrackingController.compute``
+the number of steps is the mean cost of one ``PathTrackingController.compute``
 (path dynamics, eq 20, the QP on the steps that need it, eq 23, eq 16) once
 warm: start-up, imports and first-call set-up (a solver's lazy imports) fall
 out. The replays run with one BLAS thread and a fixed hash seed.
@@ -41,7 +41,8 @@ def _spec(name: str):
     if name == "paper":
         return runs.paper_runs(controllers=(runs.ControllerKind.PROPOSED,))[0]  # friction
     experiment = load_experiment(name)
-    return runs.specs_from_tables(experiment.tables, experiment.robot.nv)[0]
+    return runs.specs_from_tables(experiment.tables, experiment.robot.nv,
+                                  robot=experiment.robot)[0]
 
 
 def _record(name: str, folder: str) -> None:
@@ -56,14 +57,19 @@ def _record(name: str, folder: str) -> None:
     plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=1000)).plan(experiment.q_start)
     rollout = runs.run(_spec(name), dynamics, plan).rollout
     plan.profile.save(os.path.join(folder, f"{name}_profile.npz"))
-    np.savez(os.path.join(folder, f"{name}_states.npz"), q=rollout.q, v=rollout.v)
+    path = plan.joint_path
+    np.savez(os.path.join(folder, f"{name}_states.npz"), q=rollout.q, v=rollout.v,
+             path_s=path.s, path_q=path.q, path_dq=path.dq, path_ddq=path.ddq)
 
 
-def _replay(name: str, folder: str, passes: int) -> None:
+def _replay(name: str, folder: str, passes: int, correction: bool) -> None:
     """Run the recorded states through ``passes`` fresh controllers (under valgrind)."""
+    import dataclasses
+
     from pathtrack.control.base import ControlStatus, PlantState
     from pathtrack.control.path_tracking import PathTrackingController
     from pathtrack.dynamics import PathDynamics
+    from pathtrack.dynamics.joint_path import JointPath
     from pathtrack.experiment import load_experiment
     from pathtrack.planning.profile import PathProfile
 
@@ -73,9 +79,13 @@ def _replay(name: str, folder: str, passes: int) -> None:
     data = np.load(os.path.join(folder, f"{name}_states.npz"))
     states = [PlantState(t=0.0, q=q, v=v) for q, v in zip(data["q"], data["v"], strict=True)]
     spec = _spec(name)
+    joint_path = JointPath(s=data["path_s"], q=data["path_q"], dq=data["path_dq"],
+                           ddq=data["path_ddq"])
+    settings = dataclasses.replace(spec.correction, enabled=correction)
     done = 0
     for _ in range(passes):
-        controller = PathTrackingController(dynamics, profile, spec.gains, dt=spec.dt)
+        controller = PathTrackingController(dynamics, profile, spec.gains, dt=spec.dt,
+                                            correction=settings, joint_path=joint_path)
         controller.reset(states[0])
         done = 0
         for state in states:
@@ -85,11 +95,12 @@ def _replay(name: str, folder: str, passes: int) -> None:
     print(f"steps {done}")
 
 
-def _count(name: str, folder: str, passes: int) -> tuple[int, int]:
+def _count(name: str, folder: str, passes: int, correction: bool) -> tuple[int, int]:
     """Return (instructions, steps of a pass) of ``passes`` replays under callgrind."""
-    out = os.path.join(folder, f"callgrind.{name}.{passes}")
+    out = os.path.join(folder, f"callgrind.{name}.{passes}.{int(correction)}")
     command = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable,
-               __file__, "--replay", name, "--folder", folder, "--passes", str(passes)]
+               __file__, "--replay", name, "--folder", folder, "--passes", str(passes),
+               "--correction", "on" if correction else "off"]
     # One BLAS thread: idle OpenBLAS workers spin, and callgrind would count their spinning
     # (which depends on timing); a fixed hash seed keeps dict and set orders alike.
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", PYTHONHASHSEED="0")
@@ -108,10 +119,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--replay", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--folder", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--passes", type=int, default=1, help=argparse.SUPPRESS)
+    parser.add_argument("--correction", choices=("on", "off", "both"), default="both",
+                        help="online model correction of the replayed controller")
     args = parser.parse_args(argv)
     if args.replay:
-        _replay(args.replay, args.folder, args.passes)
+        _replay(args.replay, args.folder, args.passes, args.correction == "on")
         return 0
+    settings = {"on": (True,), "off": (False,), "both": (True, False)}[args.correction]
     if shutil.which("valgrind") is None:
         print("valgrind is not on the PATH (Debian: apt-get install valgrind)", file=sys.stderr)
         return 2
@@ -120,13 +134,15 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.cases:
             print(f"{name}: recording, then two replays under callgrind ...", flush=True)
             _record(name, folder)
-            base, _ = _count(name, folder, 1)
-            total, steps = _count(name, folder, 2)
-            rows.append({"case": name, "steps": steps,
-                         "instructions_per_step": (total - base) / steps})
-    print(f"{'case':<8} {'steps':>6} {'instructions/step':>18}")
+            for correction in settings:
+                base, _ = _count(name, folder, 1, correction)
+                total, steps = _count(name, folder, 2, correction)
+                rows.append({"case": name, "correction": correction, "steps": steps,
+                             "instructions_per_step": (total - base) / steps})
+    print(f"{'case':<8} {'corr':<4} {'steps':>6} {'instructions/step':>18}")
     for row in rows:
-        print(f"{row['case']:<8} {row['steps']:>6} {row['instructions_per_step']:>18,.0f}")
+        print(f"{row['case']:<8} {'on' if row['correction'] else 'off':<4} {row['steps']:>6} "
+              f"{row['instructions_per_step']:>18,.0f}")
     if args.json:
         with open(args.json, "w") as handle:
             json.dump(rows, handle, indent=2)

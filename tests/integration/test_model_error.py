@@ -191,3 +191,37 @@ def test_ur5_with_an_unknown_2_kg_payload_and_friction():
     summary = runs.run(spec, dynamics, plan).summary
     assert summary.max_path_error_mm <= 3.0
     assert summary.end_reason == "arrived"
+
+
+@pytest.mark.parametrize("closed", [False, True], ids=["repeated_waypoint", "closed"])
+def test_a_loop_is_run_once_round_not_finished_at_its_start(paper, closed):
+    """A loop given by repeating its first waypoint (an open curve whose ends meet) or
+    as ``closed=True``: the start is located at s = 0, not at s = L, so no controller
+    reports FINISHED at t = 0 (the proposed one did, with 0 mm error) or crashes with a
+    PathDomainError (the conventional one did)."""
+    dynamics, _, _ = paper
+    t = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=not closed)
+    curve = FrenetCurve(np.column_stack([0.4 + 0.1 * np.cos(t), 0.1 * np.sin(t)]),
+                        closed=closed)
+    loop = PathDynamics(dynamics.robot, curve)
+    plan = MinTimePlanner(loop).plan([-0.5, 1.2])
+    for kind in (runs.ControllerKind.PROPOSED, runs.ControllerKind.CONVENTIONAL):
+        summary = runs.run(runs.RunSpec(case="loop", controller=kind), loop, plan).summary
+        assert summary.completion_time_s > 0.9 * plan.duration, kind
+        # the conventional controller stops where its time law ends (about lambda = 1)
+        tolerance = 1e-3 if kind is runs.ControllerKind.PROPOSED else 2e-2
+        assert summary.final_progress == pytest.approx(1.0, abs=tolerance), kind
+    assert summary.max_path_error_mm < 50  # the conventional one, on its own plan
+
+
+def test_ur5_with_heavier_links_runs_without_a_round_off_crash():
+    """masses x 1.2, no friction: this run died with 'controller torque leaves the limits
+    by 4.76e-09 (relative)'; the command is now clipped and the run arrives."""
+    experiment = load_experiment("ur5")
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    plan = MinTimePlanner(dynamics).plan(experiment.q_start)
+    summary = runs.run(runs.RunSpec(case="x", plant=runs.PlantSettings(mass_scale=1.2)),
+                       dynamics, plan).summary
+    assert summary.end_reason == "arrived"
+    assert summary.max_path_error_mm <= 0.1
+    assert summary.peak_torque_ratio <= 1.0 + 1e-12
