@@ -225,3 +225,22 @@ def test_ur5_with_heavier_links_runs_without_a_round_off_crash():
     assert summary.end_reason == "arrived"
     assert summary.max_path_error_mm <= 0.1
     assert summary.peak_torque_ratio <= 1.0 + 1e-12
+
+
+def test_torque_noise_does_not_spoil_the_estimate(paper):
+    """Torque noise of 5 % of the limits every period, friction and masses x 1.2: the
+    residual it leaves weighs the prior (0.19 mm measured; with the noise level fixed at
+    1 % the early estimates chased the noise: 2.1 mm on the exact model)."""
+    from pathtrack.sim import TorqueNoise
+
+    dynamics, plan, rows = paper
+    noise = TorqueNoise(std=0.05 * np.maximum(np.abs(dynamics.robot.tau_min),
+                                              dynamics.robot.tau_max))
+    for kw in ({}, {"mass_scale": 1.2}):
+        settings = runs.PlantSettings(disturbances=Disturbances(friction=PAPER_FRICTION_PLANAR2,
+                                                                noise=noise), **kw)
+        for seed in range(2):
+            result = runs.run(runs.RunSpec(case="noise", plant=settings, seed=seed),
+                              dynamics, plan)
+            assert result.summary.max_path_error_mm <= 1.0, (kw, seed)
+            _check_arrival(result, plan, settings, dynamics, rows, slack=1.15)

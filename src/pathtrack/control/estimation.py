@@ -63,7 +63,8 @@ class CorrectionSettings:
             the joint's torque limit [-] (viscous: the same per [rad/s]).
         noise: Standard deviation of what a regression row leaves unexplained (torque
             noise, unmodelled effects), relative to the joint's torque limit [-]:
-            the weight of the data against the prior.
+            the weight of the data against the prior. The residual RMS seen in the run
+            replaces it when larger.
         forgetting: Exponential forgetting per control period, in (0, 1] [-];
             1 keeps all data (constant model errors).
         update_every: Control periods between two solves of the estimate.
@@ -71,6 +72,11 @@ class CorrectionSettings:
             controllable boundary (only when the estimate changed).
         boundary_tolerance: Recompute only if a torque of the path's tables moved
             by more than this fraction of its limit since the last recompute [-].
+        torque_reserve: Share of every torque limit the recomputed boundary leaves for
+            the normal-error control [-] (near a tangency of the boundary with the
+            admissible curve the interval of ``sdd`` is a point: 0 % leaves nothing).
+        noise_reserve: The reserve is at least this many times the estimate's residual
+            RMS (torque noise, unmodelled effects), relative to the limits [-].
         coulomb_smoothing: Velocity scale ``eps`` of the smooth sign of the
             Coulomb columns, in [rad/s].
         creep_speed: Joint speed scale at which the Coulomb compensation takes
@@ -89,10 +95,12 @@ class CorrectionSettings:
     boundary_tolerance: float = 2e-3
     coulomb_smoothing: float = 1e-2
     torque_reserve: float = 1e-2
+    noise_reserve: float = 2.0
     creep_speed: float = 2e-2
 
     def __post_init__(self) -> None:
-        for name in ("prior", "friction_prior", "noise", "coulomb_smoothing", "creep_speed"):
+        for name in ("prior", "friction_prior", "noise", "coulomb_smoothing", "creep_speed",
+                     "noise_reserve"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ModelError(f"CorrectionSettings.{name} must be a positive number, "
@@ -141,9 +149,12 @@ class ModelEstimator:
         self.nominal = np.concatenate([theta, np.zeros(self._n_friction)])
         self._limit = np.maximum(np.abs(robot.tau_min), np.abs(robot.tau_max))
         self._weight = 1.0 / self._limit
-        self._prior_info = self._prior_information(robot) * self.settings.noise**2
-        self._prior_mean = self._prior_info.dot(self.nominal)
-        self._prior_scale = 1.0 / np.sqrt(np.diag(self._prior_info))
+        # the prior's information in units of the weighted rows: P0^-1 sigma^2, with sigma
+        # the rows' noise (the larger of the setting and the residual seen, see update)
+        self._prior_unit = self._prior_information(robot)
+        self._prior_unit_mean = self._prior_unit.dot(self.nominal)
+        self._prior_scale = 1.0 / np.sqrt(np.diag(self._prior_unit))
+        self._prior_info = self._prior_unit * self.settings.noise**2
         self._viscous_model = np.diag(robot.friction).copy()
         self._diag = np.arange(nv)
         self._coulomb_cols = self.n_inertial + self._diag
@@ -206,6 +217,8 @@ class ModelEstimator:
         self._z = np.zeros(p)
         self._samples = 0
         self._queue: list[tuple] = []
+        self._yy = 0.0  # sum of the weighted torques squared
+        self._rows_seen = 0.0
         self.estimate = self.nominal.copy()
         self._write(self.estimate)
 
@@ -263,11 +276,17 @@ class ModelEstimator:
                 block[self._diag, self._viscous_cols] = v
         weight = np.tile(self._weight, count)
         A = rows * weight[:, None]
+        yw = y * weight
         if self._lambda < 1.0:
-            self._R *= self._lambda**count
-            self._z *= self._lambda**count
+            decay = self._lambda**count
+            self._R *= decay
+            self._z *= decay
+            self._yy *= decay
+            self._rows_seen *= decay
         self._R += A.T.dot(A)
-        self._z += A.T.dot(y * weight)
+        self._z += A.T.dot(yw)
+        self._yy += float(yw.dot(yw))
+        self._rows_seen += yw.size
         queue.clear()
 
     def update(self) -> float:
@@ -279,7 +298,10 @@ class ModelEstimator:
         """
         self._fold()
         try:
-            phi = np.linalg.solve(self._R + self._prior_info, self._z + self._prior_mean)
+            sigma2 = max(self.settings.noise, self.residual_std()) ** 2
+            self._prior_info = self._prior_unit * sigma2
+            phi = np.linalg.solve(self._R + self._prior_info,
+                                  self._z + self._prior_unit_mean * sigma2)
         except np.linalg.LinAlgError:
             return 0.0
         phi = self._consistent(phi)
@@ -361,6 +383,15 @@ class ModelEstimator:
             w = vi if abs(vi) >= abs(di) else di
             out.append(c * tanh(w * inv_eps) + d * vi)
         return out
+
+    def residual_std(self) -> float:
+        """RMS of what the estimate leaves unexplained in the rows seen, relative to the
+        torque limits [-]: torque noise and unmodelled effects (0 before any data)."""
+        if self._rows_seen <= self.n_params:
+            return 0.0
+        phi = self.estimate
+        ssr = self._yy - 2.0 * float(phi.dot(self._z)) + float(phi.dot(self._R).dot(phi))
+        return math.sqrt(max(ssr, 0.0) / self._rows_seen)
 
     def inertial_parameters(self) -> FloatArray:
         """The current inertial estimate, shape ``(10 n_bodies,)`` (Pinocchio's order)."""

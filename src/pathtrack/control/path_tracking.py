@@ -379,7 +379,11 @@ class PathTrackingController(Controller):
         try:
             margin = interior_margin(profile.s[start:], a, b, c, u_nom, x_nom) \
                 if start < profile.n_segments - 1 else 0.0
-            reserve = self.correction.torque_reserve / self._inv_limit
+            # torque kept in reserve: a fixed share, or more where the torque noise and
+            # what the model leaves unexplained would eat it at the limits
+            share = max(self.correction.torque_reserve,
+                        self.correction.noise_reserve * estimator.residual_std())
+            reserve = share / self._inv_limit
             inequalities = rows.inequalities(a, b, c, self._tau_min, self._tau_max,
                                              margin + reserve)
             x_ctrl, x_mvc = controllable_boundary(profile.s[start:], inequalities,
