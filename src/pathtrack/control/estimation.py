@@ -68,6 +68,9 @@ class CorrectionSettings:
         forgetting: Exponential forgetting per control period, in (0, 1] [-];
             1 keeps all data (constant model errors).
         update_every: Control periods between two solves of the estimate.
+        project_every: Updates between two projections onto the consistent set,
+            when the least-squares estimate is not consistent (in between, its inertial
+            part stays at the last consistent estimate).
         boundary_every: Control periods between two recomputations of the
             controllable boundary (only when the estimate changed).
         boundary_tolerance: Recompute only if a torque of the path's tables moved
@@ -91,6 +94,7 @@ class CorrectionSettings:
     noise: float = 1e-2
     forgetting: float = 1.0
     update_every: int = 5
+    project_every: int = 4
     boundary_every: int = 20
     boundary_tolerance: float = 2e-3
     coulomb_smoothing: float = 1e-2
@@ -112,7 +116,7 @@ class CorrectionSettings:
                 and self.boundary_tolerance >= 0):
             raise ModelError(f"CorrectionSettings.boundary_tolerance must be >= 0, "
                              f"got {self.boundary_tolerance!r}")
-        for name in ("update_every", "boundary_every"):
+        for name in ("update_every", "boundary_every", "project_every"):
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
                 raise ModelError(f"CorrectionSettings.{name} must be an integer >= 1, "
@@ -166,7 +170,6 @@ class ModelEstimator:
         # bodies whose inertia is estimated (a massless body in the URDF stays as it is)
         self._active = [j for j in range(self.n_bodies)
                         if self.nominal[_PARAMS_PER_BODY * j] > 0.0]
-        self.projections = 0
         self.reset()
 
     def _prior_information(self, robot: RobotModel) -> FloatArray:
@@ -216,6 +219,8 @@ class ModelEstimator:
         self._R = np.zeros((p, p))
         self._z = np.zeros(p)
         self._samples = 0
+        self._skipped = 0
+        self.projections = 0
         self._queue: list[tuple] = []
         self._yy = 0.0  # sum of the weighted torques squared
         self._rows_seen = 0.0
@@ -275,6 +280,9 @@ class ModelEstimator:
                 block[self._diag, self._coulomb_cols] = np.tanh(v / self._eps)
                 block[self._diag, self._viscous_cols] = v
         weight = np.tile(self._weight, count)
+        if self._lambda < 1.0:  # the k-th of `count` periods is lambda^(count-1-k) old
+            age = np.repeat(np.arange(count - 1, -1, -1), nv)
+            weight = weight * np.sqrt(self._lambda) ** age
         A = rows * weight[:, None]
         yw = y * weight
         if self._lambda < 1.0:
@@ -329,6 +337,13 @@ class ModelEstimator:
         if self._physical(phi):
             return phi
         n = self.n_inertial
+        self._skipped += 1
+        if self._skipped < self.settings.project_every and self.projections:
+            # the projection costs milliseconds: between two, the inertial part stays at
+            # the last consistent estimate (the friction part moves on)
+            phi[:n] = self.estimate[:n]
+            return phi
+        self._skipped = 0
         info = (self._R + self._prior_info)[:n, :n]
         try:
             phi[:n] = _closest_consistent(phi[:n], info, self.estimate[:n], self._active)
@@ -411,11 +426,11 @@ def _closest_consistent(
     The consistent set (every active body's pseudo-inertia positive semi-definite,
     Wensing et al. 2017) is convex and the objective quadratic, so a log-barrier
     Newton method finds the global minimum: ``-t sum_j log det P_j(theta)`` added,
-    ``t`` lowered a hundredfold three times, a few damped Newton steps each (``P_j`` is
-    linear in ``theta``, so gradient and Hessian of the barrier are closed-form).
-    It starts from ``start``: thickened to the interior and with the whole schedule,
-    or, when ``start`` is already interior (the previous projection), at the last
-    barrier weight only. Bodies not in ``active`` keep ``start``'s values.
+    ``t`` lowered a hundredfold per level over ten levels, damped Newton steps at each
+    (``P_j`` is linear in ``theta``, so gradient and Hessian of the barrier are
+    closed-form).
+    It starts from ``start`` (thickened into the interior if it is on the boundary);
+    bodies not in ``active`` keep ``start``'s values.
     """
     k = _PARAMS_PER_BODY
     idx = np.concatenate([np.arange(k * j, k * (j + 1)) for j in active])
@@ -449,29 +464,37 @@ def _closest_consistent(
             return None
         f, P = evaluated
         d = x - goal
-        A = np.einsum("bij,kjl->bkil", np.linalg.inv(P), _BASIS)  # P^-1 E_k, (nb, 10, 4, 4)
+        try:
+            P_inv = np.linalg.inv(P)
+        except np.linalg.LinAlgError:  # on the boundary to round-off: no Newton step here
+            return None
+        A = np.einsum("bij,kjl->bkil", P_inv, _BASIS)  # P^-1 E_k, (nb, 10, 4, 4)
         grad = Lam.dot(d) - t * np.einsum("bkii->bk", A).ravel()
         hess = Lam.copy()
         hess[rows, cols] += t * np.einsum("bkij,blji->bkl", A, A)
         return f, grad, hess
 
+    # The barrier weight, lowered a hundredfold per level over ten levels: at the last
+    # the barrier is negligible against every direction of the metric, also those only
+    # the prior holds (a body's mass on a vertical first joint), which a larger final
+    # weight pushed away from the target a little at every projection (an estimate that
+    # grew without bound on ur5). A warm start does not shorten the schedule: from a
+    # point near the boundary Newton steps at a small weight crawl.
     t = 1e-2 * float(np.trace(Lam)) / max(theta.size, 1) * max(float(np.max(np.abs(theta))),
                                                                  1e-12) ** 2
-    levels = 4
-    if interior:  # a previous projection (interior by the last barrier weight): warm start
-        t *= 1e-6
-        levels = 1
-    for _ in range(levels):
-        for _ in range(10):
+    t_final = t * 1e-18
+    while True:
+        for _ in range(50):
             current = objective(theta, t)
             if current is None:
                 break
             f, g, H = current
-            step = np.linalg.solve(H, -g)
+            ridge = 1e-12 * float(np.trace(H)) / H.shape[0]  # a singular metric
+            step = np.linalg.solve(H + ridge * np.eye(H.shape[0]), -g)
             decrement = -float(g.dot(step))
-            if decrement < 1e-10 * max(abs(f), 1e-30):
-                break
-            alpha = 1.0
+            if decrement < max(1e-3 * 4.0 * nb * t, 1e-13 * abs(f)):
+                break  # within the level's duality gap, or at the objective's round-off
+            alpha = min(1.0, 0.99 * _feasible_step(theta, step, nb))
             for _ in range(30):  # backtracking: stay inside, decrease the objective
                 trial = value(theta + alpha * step, t)
                 if trial is not None and trial[0] <= f - 1e-4 * alpha * decrement:
@@ -480,10 +503,36 @@ def _closest_consistent(
             else:
                 break
             theta = theta + alpha * step
-        t *= 1e-2
+        if t <= t_final:
+            break
+        t = max(t * 1e-2, t_final)
+    for i in range(nb):  # strictly inside, whatever the round-off of the last step
+        block = slice(k * i, k * (i + 1))
+        P = _pseudo_inertia(theta[block])
+        floor = 1e-12 * abs(float(np.trace(P)))
+        lowest = float(np.linalg.eigvalsh(P)[0])
+        if lowest < floor:
+            theta[block] += (floor - lowest) * _IDENTITY
     out = start.copy()
     out[idx] = theta
     return out
+
+
+def _feasible_step(theta: FloatArray, step: FloatArray, bodies: int) -> float:
+    """Largest ``alpha`` with every body's pseudo-inertia ``P(theta + alpha step)`` still
+    positive definite (``inf`` if none bounds it): from the eigenvalues of
+    ``C^-1 dP C^-T`` with ``P = C C^T``."""
+    k = _PARAMS_PER_BODY
+    basis = _BASIS.reshape(k, 16)
+    P = theta.reshape(bodies, k).dot(basis).reshape(bodies, 4, 4)
+    dP = step.reshape(bodies, k).dot(basis).reshape(bodies, 4, 4)
+    try:
+        C_inv = np.linalg.inv(np.linalg.cholesky(P))
+    except np.linalg.LinAlgError:
+        return 0.0
+    lowest = np.linalg.eigvalsh(C_inv @ dP @ np.swapaxes(C_inv, 1, 2))[:, 0]
+    shrinking = lowest < 0.0
+    return float(np.min(-1.0 / lowest[shrinking])) if np.any(shrinking) else math.inf
 
 
 def _point_mass_parameters(model: pin.Model, frame_id: int) -> FloatArray:

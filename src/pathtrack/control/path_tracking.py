@@ -187,7 +187,6 @@ class PathTrackingController(Controller):
         self.arrival = arrival if arrival is not None else Arrival()
         self._s_tol = self.arrival.s_tolerance * (self._sf - self._s0)
         self._rest_to_rest = self._lookup.x_end == 0.0
-        self._s_max = self._s0
         self._sdd_bias = 0.0
         self._last_sdd: float | None = None
         self._last_sd = 0.0
@@ -207,7 +206,6 @@ class PathTrackingController(Controller):
         self._integral = [0.0] * len(self._integral)
         self._s_hint = None
         self._lookup = ProfileLookup(self.profile)
-        self._s_max = self._s0
         self._sdd_bias = 0.0
         self._last_sdd = None
         self._last_sd = 0.0
@@ -242,8 +240,6 @@ class PathTrackingController(Controller):
         lam = self.progress(s)
         # Eq (20) (zip stops at the m - 1 normal components)
         error = [x_d - x for x_d, x in zip(self._x_desired_list, p, strict=False)]
-        if s > self._s_max:
-            self._s_max = s
         if self._arrived(s, sd, error, state.v):
             return ControlOutput(tau=np.zeros_like(ps.b), status=ControlStatus.FINISHED,
                                  progress=lam, diagnostics={})
@@ -442,8 +438,6 @@ class PathTrackingController(Controller):
         arrival = self.arrival
         if sum(e * e for e in error) > arrival.path_error * arrival.path_error:
             return False
-        if self._s_max < 0.5 * (self._s0 + self._sf):
-            return False  # a run that has not moved along the path is not over
         if not self._rest_to_rest:
             return reached_end(s, sd, self._s_range, self.dt)
         if abs(self._sf - s) > self._s_tol:
@@ -474,9 +468,11 @@ def sdd_command(
     driven forwards again instead of further back. On the final braking stretch
     (``s >= s_brake``) the feedforward ``sdd_n`` is replaced by the deceleration that
     takes the *actual* ``sd`` to the plan's end velocity exactly at ``sf``,
-    ``(sd_end^2 - sd |sd|) / (2 (sf - s))``: equal to ``sdd_n`` on the nominal, zero
-    for an arm at rest short of the end (which eq (23) alone would drive backwards
-    within ``1 / (2 Ks)`` of ``sf``), and never more deceleration than arrives at
+    ``(sd_end^2 - sd |sd|) / (2 (sf - s))``: on the nominal, the nominal's mean
+    deceleration over what is left (``sdd_n`` itself where the last braking is one
+    constant deceleration), zero for an arm at rest short of the end (which eq (23)
+    alone would drive backwards within ``1 / (2 Ks)`` of ``sf``), and never more
+    deceleration than arrives at
     ``sf``. Past ``sf`` on a plan that ends at rest the nominal braking is mirrored
     about ``sf``: the arm is driven back and stops there.
 
@@ -492,7 +488,7 @@ def sdd_command(
     signed = sd * abs(sd)
     if remaining < 0.0 and x_end == 0.0:
         sd_m, _ = profile.sd_and_sdd(2.0 * sf - s)
-        feedforward = -signed / (2.0 * remaining) if sd < 0.0 else 0.0
+        feedforward = signed / (2.0 * remaining) if sd < 0.0 else 0.0
         return feedforward + ks * (-sd_m * sd_m - signed)
     sd_n, sdd_n = profile.sd_and_sdd(s)
     if s >= s_brake and remaining > 0.0:
