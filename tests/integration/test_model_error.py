@@ -69,6 +69,9 @@ def test_without_the_correction_the_same_plants_leave_the_path(paper):
         corrected = runs.run(runs.RunSpec(case="x", plant=settings), dynamics, plan).summary
         assert paper_law.max_path_error_mm > 20.0
         assert corrected.max_path_error_mm < paper_law.max_path_error_mm / 100
+        # it overshoots the end and comes back (the stall guard once held it, at rest,
+        # lambda = 1.0003 past the end, until the time limit)
+        assert paper_law.end_reason == "arrived", (plant, paper_law.end_reason)
 
 
 def test_the_conventional_controller_leaves_the_path_on_the_same_plants(paper):

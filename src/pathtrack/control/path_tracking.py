@@ -417,11 +417,13 @@ class PathTrackingController(Controller):
         friction the model lacks, mostly), a shortfall of the path acceleration
         realised over the last period against the commanded one builds a positive
         offset with a time constant of ``1 / STALL_GAIN`` periods, bounded by the
-        largest nominal ``|sdd|``; elsewhere the offset decays at the same rate. With
-        the model correction on it stays near zero.
+        largest nominal ``|sdd|``; elsewhere the offset decays at the same rate, and past
+        ``sf`` it is zero (an arm at rest there, a hair past the end, was held by an offset
+        that cancelled the braking back). With the model correction on it stays near zero.
         """
         last = self._last_sdd
-        if last is None:
+        if last is None or s >= self._sf:
+            self._sdd_bias = 0.0  # past the end the mirrored braking governs
             return 0.0
         bias = self._sdd_bias
         if sd < 0.5 * self._lookup.sd(s):
