@@ -390,14 +390,26 @@ class ModelEstimator:
                 slower than ``scale * forward`` the Coulomb term takes that
                 direction, so that the command breaks static friction at rest.
         """
+        zeros = [0.0] * len(v)
+        return self.with_friction(v, forward, scale, zeros, zeros, zeros)[0]
+
+    def with_friction(
+        self, v: list[float], forward: list[float], scale: float, b: list[float],
+        lower: list[float], upper: list[float],
+    ) -> tuple[list[float], list[float], list[float]]:
+        """Return ``b + f``, ``lower - f`` and ``upper - f`` for the friction torque ``f``
+        of :meth:`friction_torque` (one pass over the joints, for the control step)."""
         inv_eps = 1.0 / self._eps
         tanh = math.tanh
-        out = []
-        for c, d, vi, fi in zip(self._coulomb_list, self._viscous_list, v, forward, strict=True):
+        b_out, lower_out, upper_out = [], [], []
+        for c, d, vi, fi, bi, lo, hi in zip(self._coulomb_list, self._viscous_list, v, forward,
+                                            b, lower, upper, strict=True):
             di = fi * scale
-            w = vi if abs(vi) >= abs(di) else di
-            out.append(c * tanh(w * inv_eps) + d * vi)
-        return out
+            f = c * tanh((vi if abs(vi) >= abs(di) else di) * inv_eps) + d * vi
+            b_out.append(bi + f)
+            lower_out.append(lo - f)
+            upper_out.append(hi - f)
+        return b_out, lower_out, upper_out
 
     def residual_std(self) -> float:
         """RMS of what the estimate leaves unexplained in the rows seen, relative to the

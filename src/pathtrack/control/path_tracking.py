@@ -265,10 +265,8 @@ class PathTrackingController(Controller):
             scale = self.correction.creep_speed / (max(map(abs, hs)) or 1.0)
             if self._rest_to_rest and s > self._sf:
                 scale = -scale  # past the end the arm is driven back
-            friction = estimator.friction_torque(state.v.tolist(), hs, scale)
-            b_tilde = [b + f for b, f in zip(b_tilde, friction, strict=True)]
-            lower_l = [t - f for t, f in zip(lower_l, friction, strict=True)]
-            upper_l = [t - f for t, f in zip(upper_l, friction, strict=True)]
+            b_tilde, lower_l, upper_l = estimator.with_friction(
+                state.v.tolist(), hs, scale, b_tilde, lower_l, upper_l)
             shifted = True
         r = M_x.dot(xdd_c).tolist()
         lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
