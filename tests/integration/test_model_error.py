@@ -247,3 +247,54 @@ def test_torque_noise_does_not_spoil_the_estimate(paper):
                               dynamics, plan)
             assert result.summary.max_path_error_mm <= 1.0, (kw, seed)
             _check_arrival(result, plan, settings, dynamics, rows, slack=1.15)
+
+
+def _pose_circle_run(robot, q_start, rotation, plant):
+    """A pose path: a 0.1 m circle through the tool's start, the orientation held."""
+    from pathtrack.paths import CylindricalCircle, PoseCoordinates
+    from pathtrack.paths.pose import ConstantOrientation
+
+    tool = robot.tool_placement(np.asarray(q_start, dtype=float))
+    circle = CylindricalCircle(center=tool.translation - rotation[:, 0] * 0.1, radius=0.1,
+                               rotation=rotation)
+    dynamics = PathDynamics(robot, PoseCoordinates(circle, ConstantOrientation(tool.rotation)))
+    plan = MinTimePlanner(dynamics).plan(q_start)
+    results = {kind: runs.run(runs.RunSpec(case="pose", controller=kind, plant=plant),
+                              dynamics, plan).summary
+               for kind in (runs.ControllerKind.PROPOSED, runs.ControllerKind.CONVENTIONAL)}
+    return plan, results
+
+
+def test_paths_and_robots_not_tuned_for():
+    """ur5 on a tilted circle and panda with a joint locked, plans at 100 % of the limits
+    (1.2 and 10.1 mm off undisturbed before; the conventional controller 0.45 mm on panda):
+    undisturbed within 0.1 mm, and with friction and masses x 1.2 unknown within 2 mm."""
+    import pinocchio as pin
+
+    from pathtrack import load_robot
+    from pathtrack.sim import JointFriction
+
+    ur5 = load_experiment("ur5").robot
+    locks = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0, "panda_joint3": 0.0}
+    unlimited = load_robot("panda", locked_joints=locks)
+    limits = 0.3 * np.maximum(np.abs(unlimited.tau_min), unlimited.tau_max)
+    panda = load_robot("panda", locked_joints=locks, torque_limits=limits)
+    cases = [
+        (ur5, [0.0, -1.2, 1.6, -1.9, -1.57, 0.0], pin.utils.rpyToMatrix(0.5, 0.3, 0.0),
+         JointFriction(coulomb=[1.0, 1.0, 0.5, 0.1, 0.1, 0.1],
+                       viscous=[2.0, 2.0, 1.0, 0.2, 0.2, 0.2])),
+        (panda, [0.0, -0.6, -1.9, 0.3, 1.6, 0.8], np.eye(3),
+         JointFriction(coulomb=0.03 * limits, viscous=0.03 * limits)),
+    ]
+    for robot, q_start, rotation, friction in cases:
+        plan, calm = _pose_circle_run(robot, q_start, rotation, runs.PlantSettings())
+        proposed = calm[runs.ControllerKind.PROPOSED]
+        assert proposed.max_path_error_mm <= 0.1, robot.name
+        assert proposed.end_reason == "arrived"
+        assert proposed.completion_time_s <= 1.02 * plan.duration
+        assert calm[runs.ControllerKind.CONVENTIONAL].max_path_error_mm > \
+            10 * proposed.max_path_error_mm
+        _, disturbed = _pose_circle_run(robot, q_start, rotation, runs.PlantSettings(
+            disturbances=Disturbances(friction=friction), mass_scale=1.2))
+        assert disturbed[runs.ControllerKind.PROPOSED].max_path_error_mm <= 2.0, robot.name
+        assert disturbed[runs.ControllerKind.PROPOSED].end_reason == "arrived"
