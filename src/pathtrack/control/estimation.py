@@ -67,7 +67,9 @@ class CorrectionSettings:
             replaces it when larger.
         forgetting: Exponential forgetting per control period, in (0, 1] [-];
             1 keeps all data (constant model errors).
-        update_every: Control periods between two solves of the estimate.
+        update_every: Control periods between two solves of the estimate (up to 8
+            times more once the estimate has settled, see
+            :data:`pathtrack.control.path_tracking.SETTLED_CHANGE`).
         project_every: Updates between two projections onto the consistent set,
             when the least-squares estimate is not consistent (in between, its inertial
             part stays at the last consistent estimate).
@@ -219,6 +221,7 @@ class ModelEstimator:
         self._R = np.zeros((p, p))
         self._z = np.zeros(p)
         self._samples = 0
+        self.updates = 0  # solves since the last reset
         self._skipped = 0
         self.projections = 0
         self._queue: list[tuple] = []
@@ -305,6 +308,7 @@ class ModelEstimator:
             deviation (its conditional one, ``1 / sqrt(P0^-1_kk)``) [-].
         """
         self._fold()
+        self.updates += 1
         try:
             sigma2 = max(self.settings.noise, self.residual_std()) ** 2
             self._prior_info = self._prior_unit * sigma2

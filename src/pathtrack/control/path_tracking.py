@@ -192,7 +192,10 @@ class PathTrackingController(Controller):
         self._last_sd = 0.0
         self._previous: tuple | None = None
         self._periods = 0
+        self._since_update = 0
+        self._update_interval = self.correction.update_every
         self._boundary_rows: tuple | None = None
+        self._boundary_version = -1
         self.boundary_recomputes = 0
         self.boundary_failures = 0
 
@@ -211,7 +214,10 @@ class PathTrackingController(Controller):
         self._last_sd = 0.0
         self._previous = None
         self._periods = 0
+        self._since_update = 0
+        self._update_interval = self.correction.update_every
         self._boundary_rows = None
+        self._boundary_version = -1
         self.boundary_recomputes = 0
         self.boundary_failures = 0
         if self._estimator is not None:
@@ -338,8 +344,17 @@ class PathTrackingController(Controller):
         estimator.observe(q0, v0, tau0, state.q, state.v, self.dt)
         self._periods += 1
         settings = self.correction
-        if self._periods % settings.update_every == 0:
-            estimator.update()
+        self._since_update += 1
+        if self._since_update >= self._update_interval:
+            # once the estimate has settled, solve less often (up to 8 times less); a
+            # change brings the interval back at once
+            self._since_update = 0
+            change = estimator.update()
+            if change < SETTLED_CHANGE:
+                self._update_interval = min(2 * self._update_interval,
+                                            8 * settings.update_every)
+            elif change > 10.0 * SETTLED_CHANGE:
+                self._update_interval = settings.update_every
         if self._rows is not None and self._periods % settings.boundary_every == 0:
             self._refresh_boundary(self._s_hint if self._s_hint is not None else self._s0)
 
@@ -348,6 +363,9 @@ class PathTrackingController(Controller):
         estimated model (the torque rows are linear in its parameters), when the rows
         moved by more than ``boundary_tolerance`` of a torque limit since the last time."""
         estimator, rows, lookup = self._estimator, self._rows, self._lookup
+        if estimator.updates == self._boundary_version:
+            return  # the estimate has not been solved again since the last look
+        self._boundary_version = estimator.updates
         start = lookup.node(s)
         x_ref = lookup.boundary(start)
         coulomb = estimator.coulomb if estimator.has_friction else None
@@ -448,6 +466,10 @@ class PathTrackingController(Controller):
 #: Largest torque excess over a limit, relative to the limit, that the controller
 #: takes as round-off and clips (more raises SimulationDiverged: a bug) [-].
 TORQUE_CHECK_RTOL = 1e-6
+
+#: An estimate whose parameters moved by less than this (relative to the prior's spread)
+#: at an update has settled: the next update comes twice as late (up to 8 times) [-].
+SETTLED_CHANGE = 1e-3
 
 #: Gain of the stall guard's acceleration shortfall integrator, per period [-].
 STALL_GAIN = 0.02
