@@ -169,7 +169,6 @@ class PathTrackingController(Controller):
         self._tau_min_list = self._tau_min.tolist()
         self._tau_max_list = self._tau_max.tolist()
         self._inv_limit_list = self._inv_limit.tolist()
-        self._s_hint: float | None = None
         self._integral = [0.0] * dim  # int (x_d - x) dt
         self._ctrl_margin = 1.0 - controllable_margin
         self._s_brake = final_braking_start(profile)
@@ -187,6 +186,11 @@ class PathTrackingController(Controller):
         self.arrival = arrival if arrival is not None else Arrival()
         self._s_tol = self.arrival.s_tolerance * (self._sf - self._s0)
         self._rest_to_rest = self._lookup.x_end == 0.0
+        self._forget()
+
+    def _forget(self) -> None:
+        """Clear the memory of a run (stall guard, estimator schedule, boundary updates)."""
+        self._s_hint: float | None = None
         self._sdd_bias = 0.0
         self._last_sdd: float | None = None
         self._last_sd = 0.0
@@ -198,6 +202,7 @@ class PathTrackingController(Controller):
         self._boundary_version = -1
         self.boundary_recomputes = 0
         self.boundary_failures = 0
+        self.last_boundary_error = ""  # why the last failed recompute failed
 
     @property
     def name(self) -> str:
@@ -207,19 +212,8 @@ class PathTrackingController(Controller):
     def reset(self, state: PlantState) -> None:
         """Forget the integral term and locate the arm on the path."""
         self._integral = [0.0] * len(self._integral)
-        self._s_hint = None
         self._lookup = ProfileLookup(self.profile)
-        self._sdd_bias = 0.0
-        self._last_sdd = None
-        self._last_sd = 0.0
-        self._previous = None
-        self._periods = 0
-        self._since_update = 0
-        self._update_interval = self.correction.update_every
-        self._boundary_rows = None
-        self._boundary_version = -1
-        self.boundary_recomputes = 0
-        self.boundary_failures = 0
+        self._forget()
         if self._estimator is not None:
             self._estimator.reset()
         y = self.dynamics.robot.operational_point(state.q, self.dynamics.space)
