@@ -70,13 +70,9 @@ class ModelVariant:
             raise ModelError(f"ModelVariant.mass_scale must be positive and finite, got {mass}")
         if not (math.isfinite(payload) and payload >= 0):
             raise ModelError(f"ModelVariant.payload must be finite and >= 0 kg, got {payload}")
-        offset = np.array(self.payload_offset, dtype=float)
-        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
-            raise ShapeError(f"ModelVariant.payload_offset must be a finite 3-vector [m], got "
-                             f"{self.payload_offset!r}")
         object.__setattr__(self, "mass_scale", mass)
         object.__setattr__(self, "payload", payload)
-        object.__setattr__(self, "payload_offset", tuple(float(v) for v in offset))
+        object.__setattr__(self, "payload_offset", _offset(self.payload_offset, "ModelVariant"))
         if self.link_mass_scale is not None:
             links = np.array(self.link_mass_scale, dtype=float)
             if links.ndim != 1 or links.size < 1 or not np.all(np.isfinite(links) & (links > 0)):
@@ -147,13 +143,9 @@ class UncertaintySet:
     def __post_init__(self) -> None:
         mass = _interval(self.mass_scale, "mass_scale", positive=True)
         payload = _interval(self.payload, "payload", positive=False)
-        offset = np.array(self.payload_offset, dtype=float)
-        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
-            raise ShapeError(f"UncertaintySet.payload_offset must be a finite 3-vector [m] in "
-                             f"the tool frame, got {self.payload_offset!r}")
         object.__setattr__(self, "mass_scale", mass)
         object.__setattr__(self, "payload", payload)
-        object.__setattr__(self, "payload_offset", tuple(float(v) for v in offset))
+        object.__setattr__(self, "payload_offset", _offset(self.payload_offset, "UncertaintySet"))
         if self.link_mass_scale is not None:
             links = _link_intervals(self.link_mass_scale)
             object.__setattr__(self, "link_mass_scale", links)
@@ -237,6 +229,15 @@ class UncertaintySet:
         varied = sum(len(values) == 2 for values in links)
         return (f"mass_scale {len(axes[0])} x payload {len(axes[1])} x 2^{varied} from "
                 f"{varied} varying link intervals")
+
+
+def _offset(value: object, owner: str) -> tuple[float, float, float]:
+    """A payload offset as three finite floats [m] (in the tool frame), or ShapeError."""
+    offset = np.array(value, dtype=float)
+    if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+        raise ShapeError(f"{owner}.payload_offset must be a finite 3-vector [m] in the tool "
+                         f"frame, got {value!r}")
+    return tuple(float(v) for v in offset)  # type: ignore[return-value]
 
 
 def _interval(value: npt.ArrayLike, name: str, *, positive: bool) -> tuple[float, float]:
