@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from pathtrack.cli import main
+from tests._experiments import PAPER_TOML
 
 
 def test_plan_writes_the_papers_duration_and_a_torque_check(tmp_path, capsys):
@@ -143,19 +144,9 @@ def test_track_with_matrix_gains(tmp_path, capsys):
     assert _page_name(SimpleNamespace(spec=spec)) == "matrix_proposed_kp10000_0_0_20000.html"
 
 
-_PAPER_COARSE = """
-[robot]
-name = "planar2"
-torque_limits = [2.0, 1.0]
-[path]
-type = "polar"
-center = [0.4, 0.0]
-radius = 0.1
-[start]
-q = [-0.5, 1.2]
-[planner]
-grid_points = 200
-"""
+_PAPER_COARSE = PAPER_TOML.replace(
+    'name = "planar2"\n', 'name = "planar2"\ntorque_limits = [2.0, 1.0]\n'
+) + "[planner]\ngrid_points = 200\n"
 
 
 def test_plan_honours_the_planner_uncertainty_table(tmp_path, capsys):

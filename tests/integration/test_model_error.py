@@ -165,15 +165,21 @@ def test_a_friction_stall_on_a_lemniscate_finishes(paper):
         assert t_min > plan.duration  # friction makes the real arm slower than its plan
 
 
-@pytest.mark.parametrize("name", ["ur5", "planar3"])
-def test_shipped_experiments_with_friction_and_mass_error(name):
-    """Their files: friction and masses x 1.2 unknown to the controller (13.1 and 9.84 mm
-    before the correction); undisturbed with the 100 %-limit plan."""
+def _shipped(name):
+    """A shipped experiment: its path dynamics, its plan and the run its file describes."""
     experiment = load_experiment(name)
     dynamics = PathDynamics(experiment.robot, experiment.coords)
     plan = MinTimePlanner(dynamics).plan(experiment.q_start)
     spec = runs.specs_from_tables(experiment.tables, experiment.robot.nv,
                                   robot=experiment.robot)[0]
+    return dynamics, plan, spec
+
+
+@pytest.mark.parametrize("name", ["ur5", "planar3"])
+def test_shipped_experiments_with_friction_and_mass_error(name):
+    """Their files: friction and masses x 1.2 unknown to the controller (13.1 and 9.84 mm
+    before the correction); undisturbed with the 100 %-limit plan."""
+    dynamics, plan, spec = _shipped(name)
     assert spec.plant.mass_scale == 1.2 and spec.plant.disturbances.friction is not None
     disturbed = runs.run(spec, dynamics, plan).summary
     assert disturbed.max_path_error_mm <= 2.0
@@ -185,11 +191,7 @@ def test_shipped_experiments_with_friction_and_mass_error(name):
 
 
 def test_ur5_with_an_unknown_2_kg_payload_and_friction():
-    experiment = load_experiment("ur5_payload")
-    dynamics = PathDynamics(experiment.robot, experiment.coords)
-    plan = MinTimePlanner(dynamics).plan(experiment.q_start)
-    spec = runs.specs_from_tables(experiment.tables, experiment.robot.nv,
-                                  robot=experiment.robot)[0]
+    dynamics, plan, spec = _shipped("ur5_payload")
     assert spec.plant.payload == 2.0 and spec.plant.disturbances.friction is not None
     summary = runs.run(spec, dynamics, plan).summary
     assert summary.max_path_error_mm <= 3.0

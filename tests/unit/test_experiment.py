@@ -7,17 +7,9 @@ import pytest
 
 from pathtrack import ConfigError
 from pathtrack.experiment import load_experiment
+from tests._experiments import PAPER_TOML
 
-PAPER = """
-[robot]
-name = "planar2"
-[path]
-type = "polar"
-center = [0.4, 0.0]
-radius = 0.1
-[start]
-q = [-0.5, 1.2]
-"""
+PAPER = PAPER_TOML
 
 
 def test_shipped_paper_experiment_is_the_papers_case():

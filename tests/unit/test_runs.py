@@ -26,6 +26,7 @@ from pathtrack.runs import (
     specs_from_tables,
 )
 from pathtrack.sim import PAPER_FRICTION_PLANAR2, Disturbances, default_friction
+from tests._experiments import PAPER_TOML
 
 
 @pytest.fixture(scope="module")
@@ -288,16 +289,7 @@ def test_default_friction_needs_a_robot_with_an_entry(planar2):
         specs_from_tables({"plant": {"friction": "default"}}, 2, robot=unlocked)
 
 
-TOML = """
-[robot]
-name = "planar2"
-[path]
-type = "polar"
-center = [0.4, 0.0]
-radius = 0.1
-[start]
-q = [-0.5, 1.2]
-[controller]
+TOML = PAPER_TOML + """[controller]
 kind = "proposed"
 compare = ["conventional"]
 kp = [[1e4]]

@@ -33,11 +33,8 @@ OFF = CorrectionSettings(enabled=False)
 
 
 @pytest.fixture(scope="module")
-def paper():
-    experiment = load_experiment("paper")
-    dynamics = PathDynamics(experiment.robot, experiment.coords)
-    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=300)).plan(experiment.q_start)
-    return dynamics, plan
+def paper(paper_coarse):
+    return paper_coarse
 
 
 def _on_path(dynamics, plan, s, *, x_offset=0.0, speed=0.0):

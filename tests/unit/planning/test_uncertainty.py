@@ -16,6 +16,7 @@ from pathtrack.experiment import load_experiment
 from pathtrack.planning import MAX_VERTICES, ModelVariant, PlannerSettings, torque_coefficients
 from pathtrack.planning.planner import MinTimePlanner
 from pathtrack.robot import with_link_mass_scales, with_scaled_masses
+from tests._experiments import PAPER_TOML
 
 # ---------------------------------------------------------------- validation
 
@@ -148,18 +149,7 @@ def test_torque_coefficients_are_multilinear_on_the_box(planar2, rng):
 
 # ------------------------------------------------------------------- TOML
 
-PAPER = """
-[robot]
-name = "planar2"
-[path]
-type = "polar"
-center = [0.4, 0.0]
-radius = 0.1
-[start]
-q = [-0.5, 1.2]
-[planner]
-grid_points = 200
-"""
+PAPER = PAPER_TOML + "[planner]\ngrid_points = 200\n"
 
 
 def _write(tmp_path, text, name="exp.toml"):

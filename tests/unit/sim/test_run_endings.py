@@ -11,11 +11,8 @@ from pathtrack import runs
 from pathtrack.control import path_tracking
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.control.path_tracking import Arrival
-from pathtrack.dynamics import PathDynamics
 from pathtrack.exceptions import KinematicsError, PathDomainError, SimulationDiverged
-from pathtrack.experiment import load_experiment
 from pathtrack.metrics import end_reason, path_errors, summarize
-from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
 from pathtrack.sim import Plant, simulate
 
 
@@ -37,11 +34,8 @@ class _FailsAfter(Controller):
 
 
 @pytest.fixture(scope="module")
-def paper():
-    experiment = load_experiment("paper")
-    dynamics = PathDynamics(experiment.robot, experiment.coords)
-    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=300)).plan(experiment.q_start)
-    return dynamics, plan
+def paper(paper_coarse):
+    return paper_coarse
 
 
 @pytest.mark.parametrize("error", [PathDomainError("the tool left the annulus", s=1.0),
