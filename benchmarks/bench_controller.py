@@ -43,7 +43,7 @@ from pathtrack.dynamics import PathDynamics
 from pathtrack.experiment import load_experiment
 from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
 
-CASES = ("paper", "planar3", "ur5")
+CASES = ("paper", "planar3", "ur5", "panda", "ur5_position")
 SOLVERS = [s for s in ("daqp", "quadprog", "osqp", "clarabel", "proxqp")
            if s in qpsolvers.available_solvers]
 

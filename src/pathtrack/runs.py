@@ -221,7 +221,7 @@ def make_controller(spec: RunSpec, dynamics: PathDynamics, plan: Plan) -> Contro
             dynamics, plan.profile, spec.gains, dt=spec.dt, speed_law=spec.speed_law,
             solver=spec.solver, correction=spec.correction, joint_path=plan.joint_path),
         ControllerKind.CONVENTIONAL: lambda: ComputedTorqueController(
-            dynamics, plan.profile, spec.gains),
+            dynamics, plan.profile, spec.gains, joint_path=plan.joint_path),
         ControllerKind.TIME_SCALING: lambda: TimeScalingController(
             dynamics, plan.profile, plan.joint_path, spec.gains, dt=spec.dt),
     }

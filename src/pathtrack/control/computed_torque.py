@@ -10,6 +10,11 @@ trajectory ``y_d(t) = y(x_d, s_n(t))`` of the planner with
 and the torque is clipped to the limits. The nominal plan saturates a joint
 at every instant, so any feedback is cut by the clip and the arm leaves the
 path. The run ends at the nominal duration.
+
+A redundant arm (``nv > m``) uses the same inverse as the proposed controller,
+the dynamically consistent ``J2^# = M^-1 J2^T (J2 M^-1 J2^T)^-1``, and the same
+null-space posture task (:mod:`pathtrack.control.null_space`) about the joint
+path at ``s_n(t)``, so the comparison stays fair.
 """
 
 from __future__ import annotations
@@ -19,7 +24,10 @@ import numpy as np
 from pathtrack._linalg import solve
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.control.gains import TrackingGains, gain_matrix
+from pathtrack.control.null_space import PostureGains, PostureTask
+from pathtrack.dynamics.joint_path import JointPath
 from pathtrack.dynamics.path_dynamics import PathDynamics
+from pathtrack.exceptions import ModelError
 from pathtrack.planning.profile import PathProfile
 from pathtrack.robot.spaces import difference
 
@@ -32,6 +40,12 @@ class ComputedTorqueController(Controller):
         profile: The nominal profile; its time law gives ``s_n(t)``.
         gains: ``kp`` and ``kv`` act on all m operational coordinates
             (``ki`` and ``ks`` are not used).
+        joint_path: The plan's joint path; required for a redundant arm (its
+            null-space posture task tracks it).
+        posture: Gains of a redundant arm's posture task.
+
+    Raises:
+        ModelError: If the arm is redundant and ``joint_path`` is missing.
     """
 
     def __init__(
@@ -39,6 +53,9 @@ class ComputedTorqueController(Controller):
         dynamics: PathDynamics,
         profile: PathProfile,
         gains: TrackingGains | None = None,
+        *,
+        joint_path: JointPath | None = None,
+        posture: PostureGains | None = None,
     ) -> None:
         m = dynamics.coords.dim
         self.dynamics = dynamics
@@ -51,6 +68,15 @@ class ComputedTorqueController(Controller):
         self._s0, self._sf = dynamics.coords.s_range
         self._t0 = 0.0
         self._s_hint: float | None = None
+        self._posture: PostureTask | None = None
+        if dynamics.redundancy:
+            if joint_path is None:
+                raise ModelError(
+                    f"robot {dynamics.robot.name!r} is redundant on this path: the "
+                    "computed-torque baseline's posture task needs the plan's joint path; "
+                    "pass joint_path=plan.joint_path"
+                )
+            self._posture = PostureTask(dynamics.robot, joint_path, posture)
 
     @property
     def name(self) -> str:
@@ -89,8 +115,17 @@ class ComputedTorqueController(Controller):
         ydd_d = J1 @ pdd_d + coords.drift(p_d, pd_d)
         error = difference(space, kin.y, y_d)
         ydd_c = ydd_d + self._Kv @ (yd_d - kin.jacobian @ v) + self._Kp @ error
-        a = solve(kin.jacobian, ydd_c - kin.drift)
-        tau = robot.mass_matrix(q) @ a + robot.bias(q, v)
+        M = robot.mass_matrix(q)
+        if self._posture is None:
+            a = solve(kin.jacobian, ydd_c - kin.drift)
+        else:
+            # the dynamically consistent inverse, and the posture in the null space
+            J2 = kin.jacobian
+            M_inv_JT = solve(M, J2.T)
+            H2 = M_inv_JT @ solve(J2 @ M_inv_JT, np.eye(J2.shape[0]))
+            acc, _ = self._posture.acceleration(q, v, s_n, sd_n, sdd_n)
+            a = H2 @ (ydd_c - kin.drift) + acc - H2 @ (J2 @ acc)
+        tau = M @ a + robot.bias(q, v)
         clipped = np.minimum(np.maximum(tau, robot.tau_min), robot.tau_max)
         saturated = bool(np.any(clipped != tau))
         return ControlOutput(

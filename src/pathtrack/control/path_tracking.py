@@ -13,6 +13,15 @@ Each step, from the measured state:
    that ``xdd_a`` leaves (eq 22);
 5. the torque of eq (16), within the limits by construction.
 
+A redundant arm (``nv > m``) puts its null space in the budget: the rows of steps
+3-4 are the facets of the zonotope of path accelerations the whole torque box
+allows (:func:`~pathtrack.control.projection.zonotope_rows`), so redundancy
+enlarges the reachable set instead of being held fixed; then, with ``xdd`` and
+``sdd`` fixed, the null-space acceleration ``Z w`` closest to the posture task's
+(:mod:`pathtrack.control.null_space`) within what the box leaves (an interval for
+one redundant joint, a small QP for more). Priority is strict: normal error,
+then path speed, then posture.
+
 The inputs depend on ``s``, not on time, so the time axis stretches; the
 run ends at ``lambda = (s - s0) / (sf - s0) = 1`` (eq 25).
 """
@@ -29,15 +38,18 @@ from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.control.estimation import CorrectionSettings, ModelEstimator
 from pathtrack.control.gains import TrackingGains, gain_matrix
+from pathtrack.control.null_space import PostureGains, PostureTask
 from pathtrack.control.projection import (
     Projector,
+    ReachableSet,
     interval_from_torques,
     pull_inside,
     reachable_set,
+    zonotope_rows,
 )
 from pathtrack.dynamics.joint_path import JointPath
-from pathtrack.dynamics.path_dynamics import PathDynamics
-from pathtrack.exceptions import PathtrackError, SimulationDiverged, SolverError
+from pathtrack.dynamics.path_dynamics import PathDynamics, PathState
+from pathtrack.exceptions import ModelError, PathtrackError, SimulationDiverged, SolverError
 from pathtrack.planning.parametric import ParametricTorqueRows
 from pathtrack.planning.planner import interior_margin
 from pathtrack.planning.profile import PathProfile
@@ -117,8 +129,13 @@ class PathTrackingController(Controller):
             the path dynamics, the torque box and, given ``joint_path``, the
             controllable boundary. See :class:`CorrectionSettings`.
         joint_path: The plan's joint path (``plan.joint_path``): with it the
-            controllable boundary is recomputed on the estimated model.
+            controllable boundary is recomputed on the estimated model. Required
+            for a redundant arm: the null-space posture task tracks it.
         arrival: When the run is finished (see :class:`Arrival`).
+        posture: Gains of a redundant arm's null-space posture task.
+
+    Raises:
+        ModelError: If the arm is redundant and ``joint_path`` is missing.
     """
 
     def __init__(
@@ -135,6 +152,7 @@ class PathTrackingController(Controller):
         correction: CorrectionSettings | None = None,
         joint_path: JointPath | None = None,
         arrival: Arrival | None = None,
+        posture: PostureGains | None = None,
     ) -> None:
         dim = dynamics.coords.dim - 1
         self.dynamics = dynamics
@@ -183,6 +201,15 @@ class PathTrackingController(Controller):
                                        cond_max=dynamics.cond_max)
             if joint_path is not None:
                 self._rows = ParametricTorqueRows(dynamics.robot, joint_path)
+        self._posture: PostureTask | None = None
+        if dynamics.redundancy:
+            if joint_path is None:
+                raise ModelError(
+                    f"robot {dynamics.robot.name!r} is redundant on this path (nv - m = "
+                    f"{dynamics.redundancy}): its null-space posture task needs the plan's "
+                    "joint path; pass joint_path=plan.joint_path"
+                )
+            self._posture = PostureTask(dynamics.robot, joint_path, posture)
         self.arrival = arrival if arrival is not None else Arrival()
         self._s_tol = self.arrival.s_tolerance * (self._sf - self._s0)
         self._rest_to_rest = self._lookup.x_end == 0.0
@@ -263,11 +290,24 @@ class PathTrackingController(Controller):
             # the estimated friction joins b~ (eq 17) and shifts the torque box (eq 19)
             hs = ps.H[:, -1].tolist()
             scale = self.correction.creep_speed / (max(map(abs, hs)) or 1.0)
-            if self._rest_to_rest and s > self._sf:
-                scale = -scale  # past the end the arm is driven back
+            if self._rest_to_rest:
+                # past the end the arm is driven back; within the arrival tolerance the
+                # creep fades, so that it does not kick the arm to and fro across sf
+                remaining = (self._sf - s) / self._s_tol
+                if remaining < 1.0:
+                    scale *= remaining if remaining > -1.0 else -1.0
             b_tilde, lower_l, upper_l = estimator.with_friction(
                 state.v.tolist(), hs, scale, b_tilde, lower_l, upper_l)
             shifted = True
+        box = None
+        if self._posture is not None:
+            # rows of the accelerations the whole box allows, the null space included
+            box = (np.array(lower_l), np.array(upper_l)) if shifted else (lower, upper)
+            G, lower, upper = zonotope_rows(ps.J_Minv, *box)
+            M_x, m_s = G[:, :-1], G[:, -1]
+            sigmas, lower_l, upper_l = m_s.tolist(), lower.tolist(), upper.tolist()
+            shifted = False
+        xdd = xdd_c
         r = M_x.dot(xdd_c).tolist()
         lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
         status = ControlStatus.OK
@@ -289,11 +329,19 @@ class PathTrackingController(Controller):
                 xdd_a = pull_inside(xdd_c, reachable)
                 status = ControlStatus.FALLBACK
             qp_time = self.projector.last_solve_time
+            xdd = xdd_a
             r = M_x.dot(xdd_a).tolist()
             lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
             if lo > hi:  # the projection sits on a vertex: lo and hi agree to round-off
                 lo = hi = 0.5 * (lo + hi)
         sdd_a = self._sdd(s, sd, lo, hi)
+        diagnostics = {"s": s, "sd": sd, "sdd": sdd_a, "qp_time": qp_time}
+        if box is not None:
+            # a redundant arm's torque: the rows above are the zonotope's, not the joints'
+            sdd_a, r, null_error = self._null_space_torque(ps, state, s, sd, xdd, sdd_a, box)
+            sigmas = [0.0] * len(r)
+            diagnostics["sdd"] = sdd_a
+            diagnostics["null_error"] = null_error
         # The torque of eq (16), its largest excess over a limit relative to the limit
         # (<= 0 inside the box; NaN if tau is, as numpy's max gives) and tau clipped into
         # the box (round-off only).
@@ -323,9 +371,57 @@ class PathTrackingController(Controller):
         self._last_sdd, self._last_sd = sdd_a, sd
         if estimator is not None:
             self._previous = (state.q, state.v, tau_out)
-        return ControlOutput._trusted(
-            tau_out, status, lam, {"s": s, "sd": sd, "sdd": sdd_a, "qp_time": qp_time}
-        )
+        return ControlOutput._trusted(tau_out, status, lam, diagnostics)
+
+    def _null_space_torque(
+        self, ps: PathState, state: PlantState, s: float, sd: float, xdd: np.ndarray,
+        sdd: float, box: tuple[np.ndarray, np.ndarray],
+    ) -> tuple[float, list[float], float]:
+        """Return ``sdd``, ``M~ pdd + M Z w`` (the torque less ``b~``) and ``|q_n(s) - q|``.
+
+        ``sdd`` (clipped into the interval the whole box allows) is lent to the path
+        speed in full while the posture is on ``q_n(s)``, and taken back toward the
+        interval that keeps the posture task's ``w`` as the posture error grows (all of
+        it at ``PostureGains.band``): with strict priority of the speed, an arm slowed by
+        friction it does not know drove the null space 11.7 rad away. ``w`` is the task's
+        ``Z^T M theta_dd_0`` (the M-orthogonal projection of its acceleration onto the
+        null space, ``Z`` M-orthonormal), moved to the closest point that keeps the
+        torque within the box: an interval for one null direction, a QP through
+        qpsolvers for more.
+        """
+        Z, M = ps.null_basis, ps.M
+        lower, upper = box
+        posture = self._posture
+        acc, dq_n, null_error = posture.affine_acceleration(state.q, state.v, s, sd)
+        MZ = M.dot(Z)
+        # the torque of the posture's w, affine in sdd: MZ MZ^T (acc + q_n' sdd)
+        base = ps.M_x.dot(xdd) + MZ.dot(MZ.T.dot(acc))
+        slope = ps.m_s + MZ.dot(MZ.T.dot(dq_n))
+        lo, hi = interval_from_torques(base.tolist(), slope.tolist(), lower.tolist(),
+                                       upper.tolist())
+        if lo <= hi:
+            kept = lo if sdd < lo else (hi if sdd > hi else sdd)
+            share = max(0.0, 1.0 - null_error / posture.gains.band)
+            sdd = kept + share * (sdd - kept)
+        task = ps.M_tilde.dot(np.append(xdd, sdd))
+        w0 = MZ.T.dot(acc + dq_n * sdd)  # Z^T M theta_dd_0
+        if Z.shape[1] == 1:
+            lo, hi = interval_from_torques(task.tolist(), MZ[:, 0].tolist(), lower.tolist(),
+                                           upper.tolist())
+            w_0 = float(w0[0])
+            w = np.array([0.5 * (lo + hi) if lo > hi else min(max(w_0, lo), hi)])
+        else:
+            torque = MZ.dot(w0)
+            if np.all(task + torque <= upper) and np.all(task + torque >= lower):
+                w = w0
+            else:
+                rows = ReachableSet(G=np.vstack([MZ, -MZ]),
+                                    h=np.concatenate([upper - task, task - lower]))
+                try:
+                    w = self.projector.project(w0, rows)
+                except SolverError:
+                    w = pull_inside(w0, rows)
+        return sdd, (task + MZ.dot(w)).tolist(), null_error
 
     # ------------------------------------------------------------ model correction
     def _learn(self, state: PlantState) -> None:

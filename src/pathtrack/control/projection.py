@@ -19,6 +19,7 @@ identity Hessian, solved through ``qpsolvers``.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import time
 from typing import TYPE_CHECKING
@@ -144,6 +145,66 @@ def reachable_set(
     if keep.all():
         return ReachableSet(G=G / norms[:, None], h=h / norms)
     return ReachableSet(G=G[keep] / norms[keep, None], h=h[keep] / norms[keep])
+
+
+def zonotope_rows(
+    J_Minv: FloatArray, lower: FloatArray, upper: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return the facets of the path accelerations a redundant arm's torque box allows.
+
+    With the null space in the budget, ``pdd = J M^-1 t`` for every ``t = tau - b~`` in
+    ``[lower, upper]`` (:class:`~pathtrack.dynamics.PathState`): the image of a box, a
+    zonotope with one generator ``r_i a_i`` per joint (``a_i`` the columns of
+    ``J M^-1``, ``r_i`` the box's half-widths). Each facet is normal to ``m - 1`` of
+    the generators: ``n`` is their generalised cross product and the zonotope spans
+    ``n . c +- sum_i r_i |n . a_i|`` along it (``c`` the image of the box's centre).
+    So the ``C(nv, m - 1)`` two-sided rows returned describe the set exactly, in the
+    form of the square arm's joint rows (``lower <= M~x xdd + m~s sdd <= upper``):
+    :func:`interval_from_torques`, :func:`reachable_set` and the projection take them
+    as they are. A square arm's rows are its joint rows, rescaled.
+
+    Args:
+        J_Minv: ``J M^-1``, shape ``(m, nv)``.
+        lower: ``tau_min - b~``, shape ``(nv,)``.
+        upper: ``tau_max - b~``, shape ``(nv,)``.
+
+    Returns:
+        ``(G, lo, hi)``: unit normals, shape ``(k, m)`` (their first ``m - 1`` columns
+        multiply ``xdd``, the last ``sdd``), and the bounds, shape ``(k,)``; ``lo > hi``
+        on some row if the box is empty.
+    """
+    m, nv = J_Minv.shape
+    subsets, minors, signs = _facet_tables(nv, m)
+    vectors = J_Minv.T[subsets]  # (K, m - 1, m): the generators each facet contains
+    if m == 2:
+        normals = np.stack([-vectors[:, 0, 1], vectors[:, 0, 0]], axis=1)
+    elif m == 3:
+        normals = np.cross(vectors[:, 0], vectors[:, 1])
+    else:
+        normals = signs * np.linalg.det(vectors[:, :, minors].transpose(0, 2, 1, 3))
+    norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+    keep = norms > 1e-12 * float(norms.max())  # dependent generators span no facet
+    normals = normals[keep] / norms[keep, None]
+    projections = normals.dot(J_Minv)  # (k, nv): n . a_i
+    centre = projections.dot(0.5 * (lower + upper))
+    spread = np.abs(projections).dot(0.5 * (upper - lower))
+    return normals, centre - spread, centre + spread
+
+
+def _facet_tables(nv: int, m: int) -> tuple[np.ndarray, np.ndarray, FloatArray]:
+    """Index tables of :func:`zonotope_rows` (cached): the ``(m - 1)``-subsets of the
+    ``nv`` generators, the column indices of each ``(m - 1)``-minor, the cofactor signs."""
+    key = (nv, m)
+    tables = _FACETS.get(key)
+    if tables is None:
+        subsets = np.array(list(itertools.combinations(range(nv), m - 1)), dtype=int)
+        minors = np.array([[c for c in range(m) if c != j] for j in range(m)], dtype=int)
+        signs = np.array([(-1.0) ** j for j in range(m)])
+        tables = _FACETS[key] = (subsets, minors, signs)
+    return tables
+
+
+_FACETS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, FloatArray]] = {}
 
 
 def _off_diagonal(k: int) -> tuple[FloatArray, FloatArray]:

@@ -5,6 +5,23 @@ desired path, ``y(q_i) = y_d(s_i)`` (Newton's method through Pinocchio, seeded
 by a first-order predictor from the previous node, so the branch of the seed,
 e.g. planar2's elbow sign, is kept). The derivatives ``q' = hs`` and
 ``q'' = -H Jdot q'`` come exactly from the path-coordinate kinematics (eq 9).
+
+**Redundant arms** (``nv > m``). The path fixes only ``m`` of the ``nv`` joint
+coordinates; the rest is chosen by a posture objective. The first node is the
+configuration on the path closest to the seed, ``min |q - q_seed|^2`` subject to
+``y(q) = y_d(s0)`` (Gauss-Newton with a null-space step). Its null-space
+coordinates are then held along the whole path,
+
+.. math::
+    C \\, (q \\ominus q_0) = 0, \\qquad C = Z_0^T,
+
+with ``Z_0`` an orthonormal basis of the null space of ``J`` at the first node:
+the first-order optimality condition of the posture objective there. With these
+``nv - m`` rows the system ``[p(q); C (q - q0)] = [x_d, s; 0]`` is square, so the
+nodes come from the same predictor-corrector Newton method and ``q'``, ``q''``
+from the inverse of ``[J; C]`` exactly as for a square arm. The curve has no
+self-motion (``C q' = 0``) and depends on ``s`` alone, so a closed path gives a
+closed joint path (a pseudo-inverse integral curve would drift).
 """
 
 from __future__ import annotations
@@ -47,6 +64,7 @@ def solve_ik(
     *,
     damped: bool = False,
     x: npt.ArrayLike | None = None,
+    null_rows: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """Return a configuration that puts the tool at path coordinates ``[x, s]``.
 
@@ -57,6 +75,9 @@ def solve_ik(
         settings: Newton settings.
         damped: Use damped least squares (robust far from the solution).
         x: Normal coordinates, shape ``(m - 1,)``; default ``x_desired`` (on the path).
+        null_rows: A redundant joint path's ``(C, q0)`` (:attr:`JointPath.null_constraint`):
+            also hold ``C (q - q0) = 0``; without it a redundant arm's step is the
+            least-squares one.
 
     Returns:
         The configuration, shape ``(nq,)``.
@@ -71,7 +92,7 @@ def solve_ik(
     else:
         target = coords.to_operational(np.append(np.asarray(x, dtype=float), s))
     return solve_ik_point(dynamics.robot, coords.space, target, q_seed, settings,
-                          damped=damped, s=s)
+                          damped=damped, s=s, null_rows=null_rows)
 
 
 def solve_ik_point(
@@ -83,6 +104,7 @@ def solve_ik_point(
     *,
     damped: bool = False,
     s: float | None = None,
+    null_rows: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """Return a configuration whose tool is at the operational point ``target``.
 
@@ -94,6 +116,8 @@ def solve_ik_point(
         settings: Newton settings.
         damped: Use damped least squares (robust far from the solution).
         s: The path parameter of the target, for error messages.
+        null_rows: ``(C, q0)`` of a redundant joint path: also hold
+            ``C (q - q0) = 0`` (the system is then square).
 
     Raises:
         KinematicsError: If Newton does not reach the tolerance.
@@ -104,6 +128,10 @@ def solve_ik_point(
     for _ in range(settings.max_iterations):
         y, J2 = robot.tool_point_and_jacobian(q, space)
         error = difference(space, y, target)
+        if null_rows is not None:
+            C, q0 = null_rows
+            error = np.concatenate([error, -(C @ robot.difference(q0, q))])
+            J2 = np.vstack([J2, C])
         residual = float(np.max(np.abs(error)))
         if residual <= settings.tolerance:
             return q
@@ -137,12 +165,22 @@ class JointPath:
         q: Configurations, shape ``(N+1, nq)``.
         dq: ``dq/ds``, shape ``(N+1, nv)``.
         ddq: ``d2q/ds2``, shape ``(N+1, nv)``.
+        null_rows: Redundant arms only (else None): ``C``, shape ``(nv - m, nv)``,
+            the null-space coordinates held along the path, ``C (q - q[0]) = 0``
+            (see the module docstring).
     """
 
     s: FloatArray
     q: FloatArray
     dq: FloatArray
     ddq: FloatArray
+    null_rows: FloatArray | None = None
+
+    @property
+    def null_constraint(self) -> tuple[FloatArray, FloatArray] | None:
+        """``(C, q[0])``: the rows held along a redundant joint path, ``C (q - q[0]) = 0``
+        (None for a square arm)."""
+        return None if self.null_rows is None else (self.null_rows, self.q[0])
 
     @property
     def num_nodes(self) -> int:
@@ -223,15 +261,25 @@ def compute_joint_path(
     Q = np.empty((n, robot.nq))
     dQ = np.empty((n, robot.nv))
     ddQ = np.empty((n, robot.nv))
+    coords = dynamics.coords
+    null: tuple[FloatArray, FloatArray] | None = None
+    C = None
     try:
         q = solve_ik(dynamics, float(s_grid[0]), q_start, settings, damped=True)
-        q = solve_ik(dynamics, float(s_grid[0]), q, settings)
+        if dynamics.redundancy:
+            q = closest_on_path(dynamics, float(s_grid[0]), q_start, q, settings)
+            J2 = robot.tool_point_and_jacobian(q, coords.space)[1]
+            C = frozen(np.linalg.svd(J2)[2][J2.shape[0]:].copy())  # (nv - m, nv)
+            null = (C, q.copy())
+        q = solve_ik_point(robot, coords.space, coords.path_point(float(s_grid[0])), q,
+                           settings, s=float(s_grid[0]), null_rows=null)
         for i, s in enumerate(s_grid):
             s = float(s)
             if i > 0:
                 ds = s - float(s_grid[i - 1])
                 predicted = robot.integrate(q, dQ[i - 1] * ds + 0.5 * ddQ[i - 1] * ds * ds)
-                q = solve_ik(dynamics, s, predicted, settings)
+                q = solve_ik_point(robot, coords.space, coords.path_point(s), predicted,
+                                   settings, s=s, null_rows=null)
                 jump = float(np.linalg.norm(robot.difference(predicted, q)))
                 step = float(np.linalg.norm(dQ[i - 1])) * abs(ds)
                 if jump > 0.5 * step + 1e-6:
@@ -242,9 +290,52 @@ def compute_joint_path(
                         "is too coarse",
                         s=s,
                     )
-            dq, ddq = dynamics.joint_derivatives(q, s)
+            dq, ddq = dynamics.joint_derivatives(q, s, C)
             Q[i], dQ[i], ddQ[i] = q, dq, ddq
     except PathDomainError as exc:
         raise KinematicsError(f"the path leaves the domain of its coordinates: {exc}",
                               s=exc.s) from exc
-    return JointPath(s=frozen(s_grid), q=frozen(Q), dq=frozen(dQ), ddq=frozen(ddQ))
+    return JointPath(s=frozen(s_grid), q=frozen(Q), dq=frozen(dQ), ddq=frozen(ddQ),
+                     null_rows=C)
+
+
+def closest_on_path(
+    dynamics: PathDynamics,
+    s: float,
+    q_ref: FloatArray,
+    q_seed: FloatArray,
+    settings: IKSettings = IKSettings(),
+) -> FloatArray:
+    """Return the configuration on the path at ``s`` closest to ``q_ref`` (redundant arms).
+
+    ``min |q - q_ref|^2`` subject to ``y(q) = y_d(s)``, by Gauss-Newton steps
+    ``dq = J2^+ e + (I - J2^+ J2) (q_ref - q)`` from ``q_seed`` (a point on the path):
+    the task error is removed and the rest of the step moves toward ``q_ref``
+    within the null space, until neither changes ``q``.
+
+    Raises:
+        KinematicsError: If the iteration does not settle.
+    """
+    robot, coords = dynamics.robot, dynamics.coords
+    target = coords.path_point(s)
+    q = np.array(q_seed, dtype=float)
+    change = math.inf
+    for _ in range(4 * settings.max_iterations):
+        y, J2 = robot.tool_point_and_jacobian(q, coords.space)
+        error = difference(coords.space, y, target)
+        pinv = np.linalg.pinv(J2)
+        toward = robot.difference(q, q_ref)
+        step = pinv @ error + toward - pinv @ (J2 @ toward)
+        norm = float(np.linalg.norm(step))
+        if norm > settings.max_step:
+            step *= settings.max_step / norm
+        q = robot.integrate(q, step)
+        change = float(np.max(np.abs(step)))
+        if change <= 1e-10:
+            return q
+    raise KinematicsError(
+        f"the configuration on the path closest to the start configuration did not settle "
+        f"at s = {s:.6g} (last step {change:.3g} rad); the arm may be near a singularity "
+        "there: start from another configuration q",
+        s=s,
+    )

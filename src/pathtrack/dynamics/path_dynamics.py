@@ -19,6 +19,22 @@ and the torque box ``T~ = [tau_min - b~, tau_max - b~]`` (eqs 18-19). Nothing
 here is written for one robot or one path: everything comes from the
 :class:`~pathtrack.robot.RobotModel` and the
 :class:`~pathtrack.paths.PathCoordinates` object.
+
+**Redundant arms** (``nv > m``: a 7-joint arm on a pose path, a 6-joint arm on a
+position path). ``J`` is ``(m, nv)`` and ``H`` is its dynamically consistent
+generalised inverse
+
+.. math::
+    H = M^{-1} J^T \\Lambda, \\qquad \\Lambda = (J M^{-1} J^T)^{-1}, \\qquad J H = I,
+
+so ``M~ = M H = J^T Lambda`` and ``b~`` keep their form. The joint acceleration
+``H (pdd - Jdot theta_d)`` is the one of least kinetic-energy norm; the rest,
+``Z w`` with ``Z`` an M-orthonormal basis of the null space of ``J``
+(``J Z = 0``, ``Z^T M Z = I``), moves no path coordinate and costs the torque
+``M Z w``. Every torque the arm can apply is ``M~ pdd + b~ + M Z w``, so the
+accelerations the box allows are the zonotope ``pdd in J M^-1 [tau_min - b~,
+tau_max - b~]`` (the controller's reachable set, with the null space in the
+budget). With ``nv == m`` nothing of this is computed: ``H = J^-1`` as before.
 """
 
 from __future__ import annotations
@@ -50,6 +66,10 @@ class PathState(NamedTuple):
         b_tilde: ``b - M H Jdot theta_d``, shape ``(nv,)``, in [N m].
         tau_lower: ``tau_min - b~`` of eq (19), shape ``(nv,)``.
         tau_upper: ``tau_max - b~`` of eq (19), shape ``(nv,)``.
+        null_basis: Redundant arms only (else None): ``Z``, an M-orthonormal basis of
+            the null space of ``J``, shape ``(nv, nv - m)``.
+        J_Minv: Redundant arms only (else None): ``J M^-1``, shape ``(m, nv)``; the
+            path accelerations are ``J M^-1 (tau - b~)``.
     """
 
     p: FloatArray
@@ -63,6 +83,13 @@ class PathState(NamedTuple):
     b_tilde: FloatArray
     tau_lower: FloatArray
     tau_upper: FloatArray
+    null_basis: FloatArray | None = None
+    J_Minv: FloatArray | None = None
+
+    @property
+    def redundancy(self) -> int:
+        """``nv - m``: the dimension of the null space (0 for a square arm)."""
+        return 0 if self.null_basis is None else int(self.null_basis.shape[1])
 
     @property
     def s(self) -> float:
@@ -94,9 +121,19 @@ class PathState(NamedTuple):
         """``m~s = M hs``, shape ``(nv,)``."""
         return self.M_tilde[:, -1]
 
-    def torque(self, xdd: FloatArray, sdd: float) -> FloatArray:
-        """Return the joint torque of eq (16) for path accelerations ``(xdd, sdd)``."""
-        return self.M_x @ xdd + self.m_s * sdd + self.b_tilde
+    def torque(self, xdd: FloatArray, sdd: float, w: FloatArray | None = None) -> FloatArray:
+        """Return the joint torque of eq (16) for path accelerations ``(xdd, sdd)``.
+
+        Args:
+            xdd: Normal acceleration, shape ``(m - 1,)``.
+            sdd: Path acceleration.
+            w: Redundant arms: null-space acceleration coordinates, shape
+                ``(nv - m,)`` (the torque ``M Z w`` is added; default none).
+        """
+        tau = self.M_x @ xdd + self.m_s * sdd + self.b_tilde
+        if w is not None and self.null_basis is not None:
+            tau = tau + self.M @ (self.null_basis @ w)
+        return tau
 
 
 class PathDynamics:
@@ -111,29 +148,24 @@ class PathDynamics:
             a polar system) and :class:`KinematicsError` is raised.
 
     Raises:
-        ModelError: If the arm is not square (nv != m): lock joints or pick an
-            operational space of the arm's size.
+        ModelError: If the arm has fewer joints than path coordinates (nv < m).
     """
 
     def __init__(
         self, robot: RobotModel, coords: PathCoordinates, *, cond_max: float = 1e8
     ) -> None:
-        if robot.nv != coords.dim:
+        if robot.nv < coords.dim:
             raise ModelError(
-                f"robot {robot.name!r} has nv = {robot.nv} joints but the path coordinates "
-                f"{type(coords).__name__} live in a {coords.dim}-dimensional operational space "
-                f"({coords.space.value}); the method needs a square arm: lock "
-                f"{robot.nv - coords.dim} joints (load_robot(..., locked_joints=...)) or use "
-                "an operational space of the arm's size"
-                if robot.nv > coords.dim
-                else f"robot {robot.name!r} has nv = {robot.nv} joints, fewer than the "
-                f"{coords.dim} path coordinates of {type(coords).__name__}; use a smaller "
-                "operational space"
+                f"robot {robot.name!r} has nv = {robot.nv} joints, fewer than the "
+                f"{coords.dim} path coordinates of {type(coords).__name__} "
+                f"({coords.space.value}); use a smaller operational space"
             )
         self.robot = robot
         self.coords = coords
         self.space = coords.space
         self.cond_max = float(cond_max)
+        #: ``nv - m``: 0 for a square arm, else the null space's dimension.
+        self.redundancy = robot.nv - coords.dim
 
     def state(self, q: FloatArray, v: FloatArray, s_hint: float | None) -> PathState:
         """Return the path-coordinate dynamics at the joint state ``(q, v)``.
@@ -163,16 +195,35 @@ class PathDynamics:
         J1_inv = inv(J1)
         # ndarray.dot: the same product as @, with less per-call overhead at this size
         J = J1_inv.dot(kin.jacobian)  # (m, nv)
-        H = self._inverse(J, p)
+        M, b = kin.M, kin.b
         pd = J.dot(v)
         drift = coords._drift_floats(p_list, pd.tolist())
         Jdot_v = J1_inv.dot(kin.drift - np.array(drift))
-        M, b = kin.M, kin.b
+        if self.redundancy:
+            return self._redundant_state(p, pd, J, Jdot_v, M, b)
+        H = self._inverse(J, p)
         M_tilde = M.dot(H)
         b_tilde = b - M_tilde.dot(Jdot_v)
         # positional: cheaper than keywords; the order of PathState's fields
         return PathState(p, pd, J, H, Jdot_v, M, b, M_tilde, b_tilde,
                          robot.tau_min - b_tilde, robot.tau_max - b_tilde)
+
+    def _redundant_state(
+        self, p: FloatArray, pd: FloatArray, J: FloatArray, Jdot_v: FloatArray,
+        M: FloatArray, b: FloatArray,
+    ) -> PathState:
+        """:meth:`state` for ``nv > m``: the dynamically consistent inverse and ``Z``."""
+        M_inv = inv(M)
+        J_Minv = J.dot(M_inv)  # (m, nv)
+        Lam = inv(J_Minv.dot(J.T))  # operational inertia in path coordinates
+        M_tilde = J.T.dot(Lam)  # M H
+        H = M_inv.dot(M_tilde)
+        self._check_conditioning(J, H, p)
+        b_tilde = b - M_tilde.dot(Jdot_v)
+        Z = null_basis(J, M)
+        robot = self.robot
+        return PathState(p, pd, J, H, Jdot_v, M, b, M_tilde, b_tilde,
+                         robot.tau_min - b_tilde, robot.tau_max - b_tilde, Z, J_Minv)
 
     def path_jacobian(self, q: FloatArray, s_hint: float | None) -> tuple[FloatArray, FloatArray]:
         """Return ``(p, J)`` at ``q``: path coordinates (m,) and ``dp/dtheta`` (m, nv)."""
@@ -180,21 +231,41 @@ class PathDynamics:
         p = self.coords.to_path(y, s_hint)
         return p, inv(self.coords.jacobian(p)) @ J2
 
-    def joint_derivatives(self, q: FloatArray, s: float) -> tuple[FloatArray, FloatArray]:
+    def joint_derivatives(
+        self, q: FloatArray, s: float, null_rows: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """Return ``(q', q'')``, the first two derivatives of the joint path in ``s``.
 
         On the path (``x = x_desired`` held, ``sd = 1``, ``sdd = 0``) eq (9) gives
-        ``q' = hs`` and ``q'' = -H (Jdot q')``.
+        ``q' = hs`` and ``q'' = -H (Jdot q')``. A redundant arm's joint path also holds
+        its null-space coordinates ``C dq = 0`` (:class:`~pathtrack.dynamics.JointPath`'s
+        ``null_rows``): then ``H`` is the inverse of the square ``[J; C]``.
 
         Args:
             q: A configuration on the path, shape ``(nq,)``.
             s: Its path parameter (hint for the branch).
+            null_rows: ``C``, shape ``(nv - m, nv)``; required when ``nv > m``.
 
         Returns:
             ``dq/ds`` and ``d2q/ds2``, each shape ``(nv,)``.
+
+        Raises:
+            ModelError: If the arm is redundant and ``null_rows`` is missing.
         """
         p, J = self.path_jacobian(q, s)
-        H = self._inverse(J, p)
+        m = J.shape[0]
+        if self.redundancy:
+            if null_rows is None or np.shape(null_rows) != (self.redundancy, J.shape[1]):
+                raise ModelError(
+                    f"robot {self.robot.name!r} is redundant on this path (nv - m = "
+                    f"{self.redundancy}): its joint path needs null_rows of shape "
+                    f"({self.redundancy}, {J.shape[1]}), got "
+                    f"{None if null_rows is None else np.shape(null_rows)}; use the "
+                    "joint path's (compute_joint_path)"
+                )
+            H = self._inverse(np.vstack([J, null_rows]), p)[:, :m]
+        else:
+            H = self._inverse(J, p)
         dq = H[:, -1].copy()
         kin = self.robot.tool_kinematics(q, dq, self.space)
         pd = J @ dq
@@ -204,6 +275,10 @@ class PathDynamics:
 
     def _inverse(self, J: FloatArray, p: FloatArray) -> FloatArray:
         H = inv(J)
+        self._check_conditioning(J, H, p)
+        return H
+
+    def _check_conditioning(self, J: FloatArray, H: FloatArray, p: FloatArray) -> None:
         # Frobenius condition number ||J||_F ||H||_F (>= the 2-norm one): two dot
         # products, cheap, and enough to spot a singularity (NaN if J is singular)
         J_flat, H_flat = J.ravel(), H.ravel()
@@ -216,4 +291,23 @@ class PathDynamics:
                 "are singular there; move the path away from it",
                 s=float(p[-1]),
             )
-        return H
+
+
+def null_basis(J: FloatArray, M: FloatArray) -> FloatArray:
+    """Return ``Z``, an M-orthonormal basis of the null space of ``J``.
+
+    Args:
+        J: A full-row-rank ``(m, nv)`` matrix, ``m < nv``.
+        M: A symmetric positive definite ``(nv, nv)`` matrix.
+
+    Returns:
+        ``Z``, shape ``(nv, nv - m)``, with ``J Z = 0`` and ``Z^T M Z = I``.
+    """
+    m = J.shape[0]
+    # the last right singular vectors span the null space (Euclidean-orthonormal)
+    Z0 = np.linalg.svd(J)[2][m:].T
+    gram = Z0.T.dot(M).dot(Z0)
+    if gram.shape[0] == 1:
+        return Z0 / math.sqrt(float(gram[0, 0]))
+    L = np.linalg.cholesky(gram)
+    return np.linalg.solve(L, Z0.T).T  # Z0 L^-T

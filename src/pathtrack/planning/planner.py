@@ -384,8 +384,8 @@ def resample_torques(
     for i in range(k):
         s = float(samples.s[i])
         q_guess, _, _ = plan.joint_path.evaluate(s, robot)
-        q = solve_ik(dynamics, s, q_guess)
-        dq, ddq = dynamics.joint_derivatives(q, s)
+        q = solve_ik(dynamics, s, q_guess, null_rows=plan.joint_path.null_constraint)
+        dq, ddq = dynamics.joint_derivatives(q, s, plan.joint_path.null_rows)
         sd, sdd = float(samples.sd[i]), float(samples.sdd[i])
         Q[i] = q
         tau[i] = pin.rnea(robot.model, robot.data, q, dq * sd, dq * sdd + ddq * sd * sd)

@@ -105,7 +105,19 @@ def test_non_finite_state_is_rejected_by_name(bad, value):
         dynamics.state(q, v, s_hint=0.0)
 
 
-def test_non_square_arm_is_rejected_with_the_fix():
-    robot = load_robot("planar3")
-    with pytest.raises(ModelError, match=r"nv = 3 joints .* 2-dimensional .* lock 1 joints"):
-        PathDynamics(robot, PolarCircle([0.4, 0.0], 0.1))
+def test_an_arm_with_fewer_joints_than_path_coordinates_is_rejected_with_the_fix():
+    from pathtrack.paths import CylindricalCircle
+
+    robot = load_robot("planar2")
+    with pytest.raises(ModelError, match=r"nv = 2 joints, fewer than the 3 path coordinates"
+                                         r".* use a smaller operational space"):
+        PathDynamics(robot, CylindricalCircle(center=[0.4, 0.0, 0.0], radius=0.1))
+
+
+def test_a_redundant_arm_is_accepted_and_a_square_one_computes_no_null_space():
+    planar3 = PathDynamics(load_robot("planar3"), PolarCircle([0.4, 0.0], 0.1))
+    assert planar3.redundancy == 1
+    planar2 = PathDynamics(load_robot("planar2"), PolarCircle([0.4, 0.0], 0.1))
+    state = planar2.state(np.array([-0.4, 1.2]), np.array([0.1, -0.2]), 0.0)
+    assert planar2.redundancy == state.redundancy == 0
+    assert state.null_basis is None and state.J_Minv is None

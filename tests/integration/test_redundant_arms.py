@@ -1,0 +1,89 @@
+"""Redundant arms in closed loop: panda on a tilted pose circle (nv = 7, m = 6) and ur5 on
+a position circle (nv = 6, m = 3), from their shipped experiment files, on plants the
+controller does not know."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pathtrack import runs
+from pathtrack.dynamics import PathDynamics
+from pathtrack.experiment import load_experiment
+from pathtrack.planning.planner import MinTimePlanner, resample_torques
+
+
+@pytest.fixture(scope="module", params=["panda", "ur5_position"])
+def redundant(request):
+    """``(experiment, dynamics, plan, spec)`` of a shipped redundant-arm experiment."""
+    experiment = load_experiment(request.param)
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    settings = dataclasses.replace(experiment.planner.planner_settings(), velocity_limits=True)
+    plan = MinTimePlanner(dynamics, settings).plan(experiment.q_start)
+    spec = runs.specs_from_tables(experiment.tables, experiment.robot.nv,
+                                  robot=experiment.robot)[0]
+    return experiment, dynamics, plan, spec
+
+
+def _run(redundant, plant, controller=runs.ControllerKind.PROPOSED):
+    experiment, dynamics, plan, spec = redundant
+    result = runs.run(dataclasses.replace(spec, plant=plant, controller=controller),
+                      dynamics, plan)
+    robot = experiment.robot
+    # every step: no torque beyond a limit, no joint beyond a position limit
+    assert result.summary.peak_torque_ratio <= 1.0 + 1e-9
+    q = np.asarray(result.rollout.q)
+    assert np.all(q >= robot.model.lowerPositionLimit)
+    assert np.all(q <= robot.model.upperPositionLimit)
+    return result
+
+
+def test_the_plan_keeps_torque_and_velocity_limits(redundant):
+    experiment, dynamics, plan, _ = redundant
+    robot = experiment.robot
+    assert dynamics.redundancy > 0
+    samples = resample_torques(plan, dynamics)
+    assert samples.peak_ratio <= 1.0 + 1e-6
+    speed = np.abs(plan.joint_path.dq) * plan.profile.sd_nodes[:, None]
+    assert np.all(speed <= robot.model.velocityLimit * (1 + 1e-6))
+    assert np.max(speed / robot.model.velocityLimit) > 0.99  # they bind somewhere
+    q = samples.q
+    assert np.all(q >= robot.model.lowerPositionLimit)
+    assert np.all(q <= robot.model.upperPositionLimit)
+
+
+def test_undisturbed_the_arm_stays_on_the_path_and_on_its_joint_path(redundant):
+    """Measured: panda 0.0139 mm, 0.0007 deg, 1.0075 x the plan, posture within 0.0024 rad;
+    ur5 0.0643 mm, 1.0113 x, 0.0006 rad. Conventional: 0.263 and 0.229 mm."""
+    _, dynamics, plan, _ = redundant
+    result = _run(redundant, runs.PlantSettings())
+    summary = result.summary
+    assert summary.end_reason == "arrived"
+    assert summary.max_path_error_mm <= 0.1
+    if dynamics.coords.dim == 6:
+        assert summary.max_orientation_error_deg <= 0.05
+    assert summary.completion_time_s <= 1.015 * plan.duration
+    assert np.nanmax(result.rollout.diagnostics["null_error"]) <= 0.05
+    conventional = _run(redundant, runs.PlantSettings(), runs.ControllerKind.CONVENTIONAL)
+    assert conventional.summary.max_path_error_mm > 3 * summary.max_path_error_mm
+
+
+def test_friction_and_a_payload_the_controller_does_not_know(redundant):
+    """The file's plant (Coulomb and viscous friction, a 1 kg payload), and each alone:
+    within 1 mm with friction, 3 mm with the payload (measured 0.014-0.068 mm); the
+    conventional controller leaves the path by 49 and 8.9 mm on the file's plant."""
+    _, _, plan, spec = redundant
+    friction = _run(redundant, runs.PlantSettings(disturbances=spec.plant.disturbances))
+    assert friction.summary.max_path_error_mm <= 1.0
+    assert friction.summary.end_reason == "arrived"
+    payload = _run(redundant, runs.PlantSettings(payload=spec.plant.payload))
+    assert spec.plant.payload == 1.0
+    assert payload.summary.max_path_error_mm <= 3.0
+    assert payload.summary.end_reason == "arrived"
+    both = _run(redundant, spec.plant)
+    assert both.summary.max_path_error_mm <= 3.0
+    assert both.summary.end_reason == "arrived"
+    conventional = _run(redundant, spec.plant, runs.ControllerKind.CONVENTIONAL)
+    assert conventional.summary.max_path_error_mm > 20 * both.summary.max_path_error_mm
