@@ -162,3 +162,14 @@ def test_plan_honours_the_planner_uncertainty_table(tmp_path, capsys):
     assert durations["nominal"] == pytest.approx(0.7588, abs=5e-3)
     # heavier arms need more time; the robust plan is within the limits of every one
     assert durations["robust"] > durations["nominal"] * 1.05
+
+
+def test_demo_table_of_the_square_paper_arm_is_unchanged_to_every_printed_digit(capsys):
+    """The redundant-arm code leaves the square case alone: the paper's demo table as it
+    was printed before it landed (tests/data/paper_demo_table.txt)."""
+    from pathlib import Path
+
+    expected = (Path(__file__).resolve().parents[1] / "data"
+                / "paper_demo_table.txt").read_text()
+    assert main(["demo", "--quiet"]) == 0
+    assert capsys.readouterr().out == expected
