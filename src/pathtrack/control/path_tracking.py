@@ -303,7 +303,7 @@ class PathTrackingController(Controller):
         if self._posture is not None:
             # rows of the accelerations the whole box allows, the null space included
             box = (np.array(lower_l), np.array(upper_l)) if shifted else (lower, upper)
-            G, lower, upper = zonotope_rows(ps.J_Minv, *box)
+            G, lower, upper = zonotope_rows(ps.J_Minv, *box, ps.M.dot(ps.null_basis))
             M_x, m_s = G[:, :-1], G[:, -1]
             sigmas, lower_l, upper_l = m_s.tolist(), lower.tolist(), upper.tolist()
             shifted = False

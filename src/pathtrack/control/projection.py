@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pathtrack._linalg import solve
 from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import SolverError
 
@@ -148,25 +149,31 @@ def reachable_set(
 
 
 def zonotope_rows(
-    J_Minv: FloatArray, lower: FloatArray, upper: FloatArray
+    J_Minv: FloatArray, lower: FloatArray, upper: FloatArray, null: FloatArray | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return the facets of the path accelerations a redundant arm's torque box allows.
 
-    With the null space in the budget, ``pdd = J M^-1 t`` for every ``t = tau - b~`` in
-    ``[lower, upper]`` (:class:`~pathtrack.dynamics.PathState`): the image of a box, a
-    zonotope with one generator ``r_i a_i`` per joint (``a_i`` the columns of
-    ``J M^-1``, ``r_i`` the box's half-widths). Each facet is normal to ``m - 1`` of
-    the generators: ``n`` is their generalised cross product and the zonotope spans
-    ``n . c +- sum_i r_i |n . a_i|`` along it (``c`` the image of the box's centre).
-    So the ``C(nv, m - 1)`` two-sided rows returned describe the set exactly, in the
-    form of the square arm's joint rows (``lower <= M~x xdd + m~s sdd <= upper``):
-    :func:`interval_from_torques`, :func:`reachable_set` and the projection take them
-    as they are. A square arm's rows are its joint rows, rescaled.
+    With the null space in the budget, ``pdd = A t`` (``A = J M^-1``) for every
+    ``t = tau - b~`` in ``[lower, upper]`` (:class:`~pathtrack.dynamics.PathState`): the
+    image of a box, a zonotope with one generator ``r_i a_i`` per joint (``a_i`` the
+    columns of ``A``, ``r_i`` the box's half-widths). Each facet is normal to ``m - 1``
+    of the generators, i.e. to all but a set ``T`` of ``nv - m + 1``. Its normal ``n``
+    has ``A^T n`` zero outside ``T``, and on ``T`` the coefficients ``c`` orthogonal to
+    the rows ``T`` of a basis ``K`` of the null space of ``A`` (so that ``sum_T c_t e_t``
+    lies in the range of ``A^T``): one vector, the generalised cross product of those
+    ``nv - m`` columns. Then ``n = (A A^T)^-1 A_T c``, and the zonotope spans
+    ``sum_T c_t centre_t +- sum_T |c_t| r_t`` along it. So the ``C(nv, m - 1)``
+    two-sided rows returned describe the set exactly, in the form of the square arm's
+    joint rows (``lower <= M~x xdd + m~s sdd <= upper``): :func:`interval_from_torques`,
+    :func:`reachable_set` and the projection take them as they are. A square arm's rows
+    are its joint rows, rescaled.
 
     Args:
-        J_Minv: ``J M^-1``, shape ``(m, nv)``.
+        J_Minv: ``A = J M^-1``, shape ``(m, nv)``, full row rank.
         lower: ``tau_min - b~``, shape ``(nv,)``.
         upper: ``tau_max - b~``, shape ``(nv,)``.
+        null: A basis of the null space of ``A``, shape ``(nv, nv - m)``: ``M Z`` for
+            ``PathState.null_basis`` ``Z``; computed (SVD) if not given.
 
     Returns:
         ``(G, lo, hi)``: unit normals, shape ``(k, m)`` (their first ``m - 1`` columns
@@ -174,33 +181,42 @@ def zonotope_rows(
         on some row if the box is empty.
     """
     m, nv = J_Minv.shape
-    subsets, minors, signs = _facet_tables(nv, m)
-    vectors = J_Minv.T[subsets]  # (K, m - 1, m): the generators each facet contains
-    if m == 2:
-        normals = np.stack([-vectors[:, 0, 1], vectors[:, 0, 0]], axis=1)
-    elif m == 3:
-        normals = np.cross(vectors[:, 0], vectors[:, 1])
-    else:
-        normals = signs * np.linalg.det(vectors[:, :, minors].transpose(0, 2, 1, 3))
+    r = nv - m
+    if null is None:
+        null = np.linalg.svd(J_Minv)[2][m:].T
+    others, minors, signs = _facet_tables(nv, m)  # T: (k, r + 1)
+    K_T = null[others]  # (k, r + 1, r)
+    if r == 1:
+        c = np.stack([K_T[:, 1, 0], -K_T[:, 0, 0]], axis=1)
+    elif r == 0:
+        c = np.ones((others.shape[0], 1))
+    else:  # c_j = (-1)^j det(K_T without row j)
+        c = signs * np.linalg.det(K_T[:, minors])
+    # n = (A A^T)^-1 A_T c, for every facet at once
+    normals = solve(J_Minv.dot(J_Minv.T), np.einsum("ikj,kj->ik", J_Minv[:, others], c)).T
     norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
     keep = norms > 1e-12 * float(norms.max())  # dependent generators span no facet
-    normals = normals[keep] / norms[keep, None]
-    projections = normals.dot(J_Minv)  # (k, nv): n . a_i
-    centre = projections.dot(0.5 * (lower + upper))
-    spread = np.abs(projections).dot(0.5 * (upper - lower))
-    return normals, centre - spread, centre + spread
+    if not keep.all():
+        normals, norms, c, others = normals[keep], norms[keep], c[keep], others[keep]
+    c = c / norms[:, None]
+    centre = np.einsum("kj,kj->k", c, 0.5 * (lower + upper)[others])
+    spread = np.einsum("kj,kj->k", np.abs(c), 0.5 * (upper - lower)[others])
+    return normals / norms[:, None], centre - spread, centre + spread
 
 
 def _facet_tables(nv: int, m: int) -> tuple[np.ndarray, np.ndarray, FloatArray]:
-    """Index tables of :func:`zonotope_rows` (cached): the ``(m - 1)``-subsets of the
-    ``nv`` generators, the column indices of each ``(m - 1)``-minor, the cofactor signs."""
+    """Index tables of :func:`zonotope_rows` (cached): the sets ``T`` of ``nv - m + 1``
+    generators a facet leaves out, the row indices of each ``(nv - m)``-minor of a
+    ``(nv - m + 1, nv - m)`` matrix, and the cofactor signs."""
     key = (nv, m)
     tables = _FACETS.get(key)
     if tables is None:
-        subsets = np.array(list(itertools.combinations(range(nv), m - 1)), dtype=int)
-        minors = np.array([[c for c in range(m) if c != j] for j in range(m)], dtype=int)
-        signs = np.array([(-1.0) ** j for j in range(m)])
-        tables = _FACETS[key] = (subsets, minors, signs)
+        size = nv - m + 1
+        others = np.array(list(itertools.combinations(range(nv), size)), dtype=int)
+        minors = np.array([[c for c in range(size) if c != j] for j in range(size)],
+                          dtype=int)
+        signs = np.array([(-1.0) ** j for j in range(size)])
+        tables = _FACETS[key] = (others, minors, signs)
     return tables
 
 

@@ -220,7 +220,7 @@ class PathDynamics:
         H = M_inv.dot(M_tilde)
         self._check_conditioning(J, H, p)
         b_tilde = b - M_tilde.dot(Jdot_v)
-        Z = null_basis(J, M)
+        Z = null_basis(J, M, H)
         robot = self.robot
         return PathState(p, pd, J, H, Jdot_v, M, b, M_tilde, b_tilde,
                          robot.tau_min - b_tilde, robot.tau_max - b_tilde, Z, J_Minv)
@@ -293,17 +293,23 @@ class PathDynamics:
             )
 
 
-def null_basis(J: FloatArray, M: FloatArray) -> FloatArray:
+def null_basis(J: FloatArray, M: FloatArray, H: FloatArray | None = None) -> FloatArray:
     """Return ``Z``, an M-orthonormal basis of the null space of ``J``.
 
     Args:
         J: A full-row-rank ``(m, nv)`` matrix, ``m < nv``.
         M: A symmetric positive definite ``(nv, nv)`` matrix.
+        H: A right inverse of ``J`` (``J H = I``): with one null direction, the largest
+            column of the projector ``I - H J`` is the basis (no SVD).
 
     Returns:
         ``Z``, shape ``(nv, nv - m)``, with ``J Z = 0`` and ``Z^T M Z = I``.
     """
-    m = J.shape[0]
+    m, nv = J.shape
+    if H is not None and nv - m == 1:
+        N = np.eye(nv) - H.dot(J)
+        z = N[:, int(np.argmax(np.einsum("ij,ij->j", N, N)))]
+        return (z / math.sqrt(float(z.dot(M).dot(z))))[:, None]
     # the last right singular vectors span the null space (Euclidean-orthonormal)
     Z0 = np.linalg.svd(J)[2][m:].T
     gram = Z0.T.dot(M).dot(Z0)
