@@ -149,7 +149,8 @@ def experiment_from_dict(
                                        "plant", "initial", "run"})
     robot_table = dict(_table(tables, "robot", required=True))
     _check_keys(robot_table, "robot", {"name", "urdf", "tool_frame", "torque_limits",
-                                       "friction", "locked_joints", "package_dirs"})
+                                       "friction", "locked_joints", "keep_default_locks",
+                                       "package_dirs"})
     try:
         robot = _build_robot(robot_table)
         coords = build_path(_table(tables, "path", required=True))
@@ -189,12 +190,17 @@ def _build_robot(table: Mapping[str, Any]) -> RobotModel:
         raise ConfigError("[robot] needs exactly one of 'name' (a robot name) or 'urdf' (a path)")
     source = table.get("name") or table["urdf"]
     limits = table.get("torque_limits")
+    keep_default_locks = table.get("keep_default_locks", True)
+    if not isinstance(keep_default_locks, bool):
+        raise ConfigError(f"[robot] keep_default_locks must be true or false (false: lock "
+                          f"exactly locked_joints), got {keep_default_locks!r}")
     return load_robot(
         source,
         tool_frame=table.get("tool_frame"),
         torque_limits=limits,
         friction=table.get("friction"),
         locked_joints=table.get("locked_joints"),
+        keep_default_locks=keep_default_locks,
         package_dirs=table.get("package_dirs", ()),
     )
 

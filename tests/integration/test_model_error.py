@@ -277,7 +277,7 @@ def test_paths_and_robots_not_tuned_for():
     from pathtrack.sim import JointFriction
 
     ur5 = load_experiment("ur5").robot
-    locks = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0, "panda_joint3": 0.0}
+    locks = ["panda_joint3"]  # and the fingers, locked by default
     unlimited = load_robot("panda", locked_joints=locks)
     limits = 0.3 * np.maximum(np.abs(unlimited.tau_min), unlimited.tau_max)
     panda = load_robot("panda", locked_joints=locks, torque_limits=limits)

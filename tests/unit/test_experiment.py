@@ -56,3 +56,17 @@ def test_robot_errors_become_config_errors(tmp_path):
 def test_missing_experiment_lists_the_shipped_ones():
     with pytest.raises(ConfigError, match=r"shipped: \[.*'paper'"):
         load_experiment("no-such-experiment")
+
+
+def test_robot_table_locks_add_to_the_defaults_unless_told_otherwise(tmp_path):
+    panda = PAPER.replace('name = "planar2"', 'name = "panda"\nlocked_joints = ["panda_joint3"]')
+    panda = panda.replace("q = [-0.5, 1.2]\n", "")
+    assert load_experiment(_write(tmp_path, panda)).robot.nv == 6
+    exact = panda.replace("[path]", "keep_default_locks = false\n[path]")
+    assert load_experiment(_write(tmp_path, exact)).robot.nv == 8
+
+
+def test_keep_default_locks_must_be_a_bool(tmp_path):
+    text = PAPER.replace("[path]", 'keep_default_locks = "no"\n[path]')
+    with pytest.raises(ConfigError, match=r"\[robot\] keep_default_locks must be true or false"):
+        load_experiment(_write(tmp_path, text))

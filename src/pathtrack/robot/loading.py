@@ -105,6 +105,7 @@ def load_robot(
     torque_limits: npt.ArrayLike | Mapping[str, float | tuple[float, float]] | None = None,
     friction: npt.ArrayLike | None = None,
     locked_joints: Mapping[str, float] | Sequence[str] | None = None,
+    keep_default_locks: bool = True,
     package_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> RobotModel:
     """Load a robot arm by name or by URDF path.
@@ -118,8 +119,12 @@ def load_robot(
             (nv, 2), or a mapping joint name -> limit or (lower, upper).
         friction: Viscous friction matrix ``Gamma`` of eq (6), shape (nv, nv)
             or its diagonal (nv,), in [N m s/rad]. Default zero.
-        locked_joints: Joints to fix: names (fixed at 0) or name -> value.
-            Default: the registry's (panda's fingers). Pass ``{}`` to lock none.
+        locked_joints: Joints to fix, in addition to the registry's default
+            locks (panda's fingers): names (fixed at 0) or name -> value. A
+            value given for a default-locked joint replaces its default value.
+        keep_default_locks: Keep the registry's default locks (True). False
+            locks exactly ``locked_joints``: ``locked_joints={},
+            keep_default_locks=False`` loads panda with its 9 joints.
         package_dirs: Extra folders ``package://`` URIs resolve against.
 
     Returns:
@@ -154,12 +159,11 @@ def load_robot(
         default_locked = {}
     full_model = parse_urdf(path, packages)
     name = name or full_model.name
-    if locked_joints is None:
-        locked = dict(default_locked)
-    elif isinstance(locked_joints, Mapping):
-        locked = {str(k): float(v) for k, v in locked_joints.items()}
-    else:
-        locked = {str(k): 0.0 for k in locked_joints}
+    locked = dict(default_locked) if keep_default_locks else {}
+    if isinstance(locked_joints, Mapping):
+        locked.update({str(k): float(v) for k, v in locked_joints.items()})
+    elif locked_joints is not None:
+        locked.update({str(k): 0.0 for k in locked_joints})
     model = _lock(full_model, locked)
     return RobotModel(
         model,

@@ -153,9 +153,35 @@ def test_torque_limits_override_by_joint_name_and_array(ur5):
 
 
 def test_locking_joints_removes_them():
-    panda_all = load_robot("panda", locked_joints={})
+    panda_all = load_robot("panda", locked_joints={}, keep_default_locks=False)
     assert panda_all.nv == 9
     panda_locked = load_robot("panda", locked_joints=["panda_joint7", "panda_finger_joint1",
                                                       "panda_finger_joint2"])
     assert panda_locked.nv == 6
     assert "panda_joint7" not in panda_locked.joint_names
+
+
+def test_locked_joints_add_to_the_default_locks():
+    fingers = ["panda_finger_joint1", "panda_finger_joint2"]
+    default = load_robot("panda")
+    assert default.nv == 7 and not set(fingers) & set(default.joint_names)
+    assert load_robot("panda", locked_joints={}).nv == 7
+    panda = load_robot("panda", locked_joints=["panda_joint3"])
+    assert panda.nv == 6
+    assert panda.joint_names == [f"panda_joint{k}" for k in (1, 2, 4, 5, 6, 7)]
+    assert panda.locked_joints == {**dict.fromkeys(fingers, 0.0), "panda_joint3": 0.0}
+
+
+def test_a_value_for_a_default_locked_joint_overrides_its_default():
+    panda = load_robot("panda", locked_joints={"panda_finger_joint1": 0.02, "panda_joint3": 0.5})
+    assert panda.nv == 6
+    assert panda.locked_joints == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.0,
+                                   "panda_joint3": 0.5}
+
+
+def test_without_the_default_locks_exactly_the_given_joints_are_locked():
+    panda = load_robot("panda", locked_joints=["panda_joint3"], keep_default_locks=False)
+    assert panda.nv == 8
+    assert "panda_finger_joint1" in panda.joint_names
+    assert "panda_joint3" not in panda.joint_names
+    assert panda.locked_joints == {"panda_joint3": 0.0}

@@ -40,6 +40,6 @@ def test_no_default_for_an_unknown_robot_or_another_joint_count(planar2):
     with pytest.raises(ModelError, match=r"no default friction for robot 'my_arm'.*"
                                          r"give the friction explicitly"):
         default_friction(other)
-    unlocked = load_robot("panda", locked_joints={})
+    unlocked = load_robot("panda", locked_joints={}, keep_default_locks=False)
     with pytest.raises(ModelError, match=r"'panda' has 7 joints .* nv = 9"):
         default_friction(unlocked)
