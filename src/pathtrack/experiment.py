@@ -45,6 +45,8 @@ class PlannerSettings:
         sd_end: Path velocity at ``sf``.
         torque_scale: Plan with this fraction of the torque limits (a margin
             for the controller; 1 uses the full limits).
+        velocity_limits: Keep the joint speeds within the URDF's velocity
+            limits (default); ``false`` plans under the torque limits alone.
         uncertainty: Plan for every model of this set (the
             ``[planner.uncertainty]`` table), or None for the nominal model.
     """
@@ -53,6 +55,7 @@ class PlannerSettings:
     sd_start: float = 0.0
     sd_end: float = 0.0
     torque_scale: float = 1.0
+    velocity_limits: bool = True
     uncertainty: UncertaintySet | None = None
 
     def __post_init__(self) -> None:
@@ -62,6 +65,9 @@ class PlannerSettings:
             raise ConfigError(f"planner.torque_scale must be in (0, 1], got {self.torque_scale}")
         if self.sd_start < 0 or self.sd_end < 0:
             raise ConfigError("planner.sd_start and planner.sd_end must be >= 0")
+        if not isinstance(self.velocity_limits, bool):
+            raise ConfigError(f"planner.velocity_limits must be true (the URDF's limits) or "
+                              f"false (none), got {self.velocity_limits!r}")
         if self.uncertainty is not None and not isinstance(self.uncertainty, UncertaintySet):
             raise ConfigError(f"planner.uncertainty must be an UncertaintySet (a "
                               f"[planner.uncertainty] table), got {self.uncertainty!r}")
@@ -77,6 +83,7 @@ class PlannerSettings:
         """
         return MinTimePlannerSettings(grid_points=grid_points or self.grid_points,
                                       torque_scale=self.torque_scale,
+                                      velocity_limits=self.velocity_limits,
                                       uncertainty=self.uncertainty)
 
 

@@ -125,3 +125,48 @@ def test_optional_joint_velocity_and_acceleration_limits_hold():
             plan.profile.x[i:len(u) + i][:, None])
         assert np.all(np.abs(acc) <= np.asarray(amax) * (1 + 1e-9))
     assert plan.duration > free.duration * 1.05
+
+
+def _panda_pose_circle(settings):
+    """panda (fingers and panda_joint3 locked) on a 0.1 m pose circle, planned with ``settings``."""
+    from pathtrack.paths import CylindricalCircle, PoseCoordinates
+    from pathtrack.paths.pose import ConstantOrientation
+
+    robot = load_robot("panda", locked_joints=["panda_joint3"])
+    q_start = np.array([0.0, -0.6, -1.9, 0.3, 1.6, 0.8])
+    tool = robot.tool_placement(q_start)
+    circle = CylindricalCircle(center=tool.translation - np.array([0.1, 0.0, 0.0]), radius=0.1,
+                               rotation=np.eye(3))
+    dynamics = PathDynamics(robot, PoseCoordinates(circle, ConstantOrientation(tool.rotation)))
+    plan = MinTimePlanner(dynamics, settings).plan(q_start)
+    speeds = np.abs(plan.joint_path.dq) * np.sqrt(plan.profile.x)[:, None]  # (N+1, nv)
+    return plan, speeds / robot.model.velocityLimit
+
+
+def test_default_plan_keeps_every_joint_speed_within_the_urdf_limits():
+    """panda: the URDF limits (2.175-2.61 rad/s) bind by default; without them the plan
+    drives panda_joint1 at 8.9 rad/s (4.1 x its limit)."""
+    default, ratio = _panda_pose_circle(PlannerSettings(grid_points=200))
+    assert np.all(ratio <= 1 + 1e-9), ratio.max()
+    assert ratio.max() == pytest.approx(1.0, abs=1e-6)  # the limits bind
+    free, free_ratio = _panda_pose_circle(PlannerSettings(grid_points=200, velocity_limits=False))
+    assert free_ratio.max() > 3.0
+    assert free.duration < 0.5 * default.duration
+
+
+def test_a_joint_without_a_urdf_velocity_limit_is_named(tmp_path):
+    from pathtrack import LimitsError
+
+    urdf = (load_robot("planar2").urdf_path).read_text()
+    path = tmp_path / "planar2_no_velocity.urdf"
+    path.write_text(urdf.replace('effort="1" velocity="50"', 'effort="1" velocity="0"'))
+    robot = load_robot(path, tool_frame="tool")
+    coords = load_experiment("paper").coords
+    with pytest.raises(LimitsError, match=r"no usable velocity limit for joint\(s\) 'joint2' "
+                                          r"\(0\).*velocity_limits=False"):
+        MinTimePlanner(PathDynamics(robot, coords))
+    opted_out = MinTimePlanner(PathDynamics(robot, coords),
+                               PlannerSettings(grid_points=50, velocity_limits=False))
+    assert opted_out.plan([-0.5, 1.2]).duration > 0
+    given = PlannerSettings(grid_points=50, velocity_limits=(50.0, np.inf))
+    assert MinTimePlanner(PathDynamics(robot, coords), given).plan([-0.5, 1.2]).duration > 0

@@ -70,3 +70,11 @@ def test_keep_default_locks_must_be_a_bool(tmp_path):
     text = PAPER.replace("[path]", 'keep_default_locks = "no"\n[path]')
     with pytest.raises(ConfigError, match=r"\[robot\] keep_default_locks must be true or false"):
         load_experiment(_write(tmp_path, text))
+
+
+def test_planner_velocity_limits_are_on_by_default_and_opt_out(tmp_path):
+    assert load_experiment("paper").planner.planner_settings().velocity_limits is True
+    off = load_experiment(_write(tmp_path, PAPER + "[planner]\nvelocity_limits = false\n"))
+    assert off.planner.planner_settings().velocity_limits is False
+    with pytest.raises(ConfigError, match=r"planner.velocity_limits must be true .* or false"):
+        load_experiment(_write(tmp_path, PAPER + "[planner]\nvelocity_limits = 2.0\n"))

@@ -173,6 +173,10 @@ class PathTrackingController(Controller):
         self._ctrl_margin = 1.0 - controllable_margin
         self._s_brake = final_braking_start(profile)
         self._lookup = ProfileLookup(profile)
+        # the plan's velocity-limit curve alone (x <= x_max per node), for the boundary
+        # recomputed on other torque rows; None without one or from an older profile
+        x_max = profile.metadata.get("x_max")
+        self._x_max = None if x_max is None else np.asarray(x_max, dtype=float)
         self.correction = correction if correction is not None else CorrectionSettings()
         self._estimator: ModelEstimator | None = None
         self._model = dynamics
@@ -392,13 +396,16 @@ class PathTrackingController(Controller):
             reserve = share / self._inv_limit
             inequalities = rows.inequalities(a, b, c, self._tau_min, self._tau_max,
                                              margin + reserve)
+            # the plan's velocity limits hold as they are (they do not depend on the model)
+            x_max = None if self._x_max is None else self._x_max[start:]
             x_ctrl, x_mvc = controllable_boundary(profile.s[start:], inequalities,
-                                                  sd_end=math.sqrt(lookup.x_end))
+                                                  x_max=x_max, sd_end=math.sqrt(lookup.x_end))
         except PathtrackError as exc:
             self.boundary_failures += 1
             self.last_boundary_error = str(exc)
             return
-        if profile.metadata.get("has_x_max"):  # velocity limits the rows above do not hold
+        if self._x_max is None and profile.metadata.get("has_x_max"):
+            # a profile without its velocity curve: the plan's curves bound the new ones
             x_mvc = np.minimum(x_mvc, profile.x_mvc[start:])
             x_ctrl = np.minimum(x_ctrl, profile.x_ctrl[start:])
         lookup.replace_boundary(start, x_ctrl.tolist(), x_mvc.tolist())

@@ -81,8 +81,11 @@ class PlannerSettings:
     Attributes:
         grid_points: Number N of grid segments (N + 1 nodes, uniform in s).
         torque_scale: Plan with this fraction of the torque limits, in (0, 1].
-        velocity_limits: Also keep ``|qd_k|`` within limits: True for the URDF's,
-            or the limits themselves, shape ``(nv,)``, in [rad/s].
+        velocity_limits: Keep every joint speed ``|qd_k| = |q_k'(s) sd|`` within
+            limits: True (default) for the URDF's ``velocity`` limits, which
+            must then be positive and finite for every joint; the limits
+            themselves, shape ``(nv,)``, in [rad/s] (``inf`` for none); or
+            False to plan under the torque limits alone.
         acceleration_limits: Optional ``|qdd_k|`` limits, shape ``(nv,)``, in [rad/s^2].
         interior_margin: Tighten the node limits by the estimated torque bulge
             inside the segments (see the module docstring); True by default.
@@ -96,7 +99,7 @@ class PlannerSettings:
 
     grid_points: int = 1000
     torque_scale: float = 1.0
-    velocity_limits: bool | tuple[float, ...] = False
+    velocity_limits: bool | tuple[float, ...] = True
     acceleration_limits: tuple[float, ...] | None = None
     interior_margin: bool = True
     uncertainty: UncertaintySet | None = None
@@ -122,6 +125,8 @@ class MinTimePlanner:
     Raises:
         ModelError: If ``settings.uncertainty`` does not fit the robot (its
             per-link intervals are not one per joint).
+        LimitsError: If velocity limits are asked for and a joint has none
+            (a URDF ``velocity`` of 0 or missing), or they have the wrong shape.
     """
 
     def __init__(
@@ -144,6 +149,7 @@ class MinTimePlanner:
             )
         if self.settings.uncertainty is not None:
             self.settings.uncertainty.check(self.dynamics.robot)
+        self._vmax = self._velocity_limits()
 
     def grid(self) -> FloatArray:
         """Return the grid nodes, shape ``(N+1,)``."""
@@ -264,15 +270,37 @@ class MinTimePlanner:
                                 upper=np.broadcast_to(amax, joint_path.dq.shape),
                                 names=acc_names)
 
-    def _velocity_curve(self, joint_path: JointPath) -> FloatArray | None:
+    def _velocity_limits(self) -> FloatArray | None:
+        """The joint speed limits the plan keeps, shape ``(nv,)``, in [rad/s]; None for none."""
         limits = self.settings.velocity_limits
         if limits is False:
             return None
         robot = self.dynamics.robot
-        vmax = np.asarray(robot.model.velocityLimit if limits is True else limits, dtype=float)
-        if vmax.shape != (robot.nv,) or np.any(vmax <= 0):
-            raise LimitsError(f"velocity limits must be positive with shape ({robot.nv},), "
-                              f"got {vmax}")
+        names = robot.joint_names
+        if limits is True:
+            vmax = np.array(robot.model.velocityLimit, dtype=float)  # (nv,)
+            bad = [k for k in range(robot.nv) if not 0 < vmax[k] < np.inf]
+            if bad:
+                listed = ", ".join(f"{names[k]!r} ({vmax[k]:g})" for k in bad)
+                raise LimitsError(
+                    f"{robot.name}: the URDF gives no usable velocity limit for joint(s) "
+                    f"{listed}: 0 or missing; give them in the URDF (<limit velocity=...>), "
+                    f"pass PlannerSettings(velocity_limits=(...)) with {robot.nv} limits in "
+                    "[rad/s] (inf for none), or opt out with velocity_limits=False "
+                    "([planner] velocity_limits = false)"
+                )
+            return vmax
+        vmax = np.asarray(limits, dtype=float)
+        if vmax.shape != (robot.nv,) or np.any(~(vmax > 0)):
+            raise LimitsError(f"velocity limits must be positive (inf for none) with shape "
+                              f"({robot.nv},), got {vmax}")
+        return vmax
+
+    def _velocity_curve(self, joint_path: JointPath) -> FloatArray | None:
+        """``x = sd^2`` at which the fastest joint reaches its speed limit, per node, (N+1,)."""
+        vmax = self._vmax
+        if vmax is None:
+            return None
         with np.errstate(divide="ignore"):
             ratio = (vmax[None, :] / np.abs(joint_path.dq)) ** 2  # (N+1, nv)
         return np.min(ratio, axis=1)

@@ -267,7 +267,9 @@ def solve_topp(
 
     Returns:
         The profile: ``x`` at the nodes, ``u`` per segment, node times, ``x_ctrl``
-        (controllable upper boundary) and ``x_mvc`` (admissible curve).
+        (controllable upper boundary) and ``x_mvc`` (admissible curve). Given
+        ``x_max``, its ``metadata["x_max"]`` holds that curve alone (a list of
+        N+1 floats), for a later boundary on other constraint rows.
 
     Raises:
         InfeasiblePathError: If no motion satisfies the limits, naming the ``s``,
@@ -298,6 +300,7 @@ def solve_topp(
         "sd_end": float(sd_end),
         "row_names": list(prob.names),
         "has_x_max": x_max is not None,
+        **({"x_max": prob.xmax.tolist()} if x_max is not None else {}),
         "non_monotone_stages": non_monotone,
         "stop_avoided": recovered,
     }
