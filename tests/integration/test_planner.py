@@ -170,3 +170,22 @@ def test_a_joint_without_a_urdf_velocity_limit_is_named(tmp_path):
     assert opted_out.plan([-0.5, 1.2]).duration > 0
     given = PlannerSettings(grid_points=50, velocity_limits=(50.0, np.inf))
     assert MinTimePlanner(PathDynamics(robot, coords), given).plan([-0.5, 1.2]).duration > 0
+
+
+def test_the_1khz_check_checks_the_joint_position_limits(tmp_path):
+    """resample_torques checks every sample's q: a plan made on planar2 (+-2 pi), sampled
+    on the same arm with joint2 limited to 2.09 rad (the elbow reaches 2.094 rad)."""
+    from pathtrack import KinematicsError
+
+    experiment = load_experiment("paper")
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=100)).plan(experiment.q_start)
+    assert resample_torques(plan, dynamics).peak_ratio <= 1 + 1e-6
+    urdf = experiment.robot.urdf_path.read_text()
+    wide = 'lower="-6.283185307179586" upper="6.283185307179586" effort="1"'
+    path = tmp_path / "planar2_narrow.urdf"
+    path.write_text(urdf.replace(wide, 'lower="-2.09" upper="2.09" effort="1"'))
+    narrow = PathDynamics(load_robot(path, tool_frame="tool"), experiment.coords)
+    with pytest.raises(KinematicsError, match=r"'joint2' past its upper position limit 2\.09: "
+                                              r"q = 2\.09\d* at s = 3\.01\d* \(configuration 343 "):
+        resample_torques(plan, narrow)

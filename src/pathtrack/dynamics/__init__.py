@@ -3,6 +3,7 @@
 from pathtrack.dynamics.joint_path import (
     IKSettings,
     JointPath,
+    check_position_limits,
     compute_joint_path,
     solve_ik,
     solve_ik_point,
@@ -14,6 +15,7 @@ __all__ = [
     "JointPath",
     "PathDynamics",
     "PathState",
+    "check_position_limits",
     "compute_joint_path",
     "solve_ik",
     "solve_ik_point",

@@ -214,7 +214,9 @@ def compute_joint_path(
         The joint path with its exact derivatives at every node.
 
     Raises:
-        KinematicsError: Where the path leaves the workspace or passes a singularity.
+        KinematicsError: Where the path leaves the workspace, passes a
+            singularity, or drives a joint past its position limits (see
+            :func:`check_position_limits`).
     """
     robot = dynamics.robot
     s_grid = np.asarray(s_grid, dtype=float)
@@ -247,4 +249,62 @@ def compute_joint_path(
     except PathDomainError as exc:
         raise KinematicsError(f"the path leaves the domain of its coordinates: {exc}",
                               s=exc.s) from exc
+    check_position_limits(robot, Q, s_grid)
     return JointPath(s=frozen(s_grid), q=frozen(Q), dq=frozen(dQ), ddq=frozen(ddQ))
+
+
+#: Slack on the joint position limits, in [rad] ([m] for prismatic joints): IK round-off.
+POSITION_LIMIT_TOL = 1e-9
+
+
+def check_position_limits(
+    robot: RobotModel, q_nodes: npt.ArrayLike, s_nodes: npt.ArrayLike
+) -> None:
+    """Check configurations along the path against the joints' position limits.
+
+    Only joints with one coordinate per dof (revolute, prismatic) and finite
+    limits are checked; continuous joints (``cos``/``sin`` coordinates) and
+    infinite limits are skipped. The first violation along ``s`` is reported.
+
+    Args:
+        robot: The robot; its limits are ``robot.model.lowerPositionLimit`` and
+            ``upperPositionLimit``, shape ``(nq,)``, in [rad] ([m] for prismatic joints).
+        q_nodes: Configurations, shape ``(K, nq)``.
+        s_nodes: Path parameter of each configuration, shape ``(K,)``, in the path's unit.
+
+    Raises:
+        KinematicsError: If a configuration puts a joint beyond a limit (by more
+            than :data:`POSITION_LIMIT_TOL`), naming the joint, the limit, the
+            value and ``s``.
+    """
+    model = robot.model
+    Q = np.asarray(q_nodes, dtype=float)  # (K, nq)
+    s_nodes = np.asarray(s_nodes, dtype=float)
+    lower = np.asarray(model.lowerPositionLimit, dtype=float)  # (nq,)
+    upper = np.asarray(model.upperPositionLimit, dtype=float)
+    checked = np.zeros(model.nq, dtype=bool)
+    dof = np.full(model.nq, -1)  # velocity index (for the joint's name) per coordinate
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq == joint.nv:
+            rows = slice(joint.idx_q, joint.idx_q + joint.nq)
+            checked[rows] = True
+            dof[rows] = np.arange(joint.idx_v, joint.idx_v + joint.nv)
+    checked &= np.isfinite(lower) & np.isfinite(upper)
+    below = (Q < lower - POSITION_LIMIT_TOL) & checked  # (K, nq)
+    above = (Q > upper + POSITION_LIMIT_TOL) & checked
+    outside = below | above
+    if not outside.any():
+        return
+    i = int(np.flatnonzero(outside.any(axis=1))[0])
+    k = int(np.flatnonzero(outside[i])[0])
+    side, limit = ("lower", lower[k]) if below[i, k] else ("upper", upper[k])
+    name = robot.joint_names[dof[k]]
+    s = float(s_nodes[i])
+    raise KinematicsError(
+        f"the path drives joint {name!r} past its {side} position limit {limit:.6g}: "
+        f"q = {Q[i, k]:.6g} at s = {s:.6g} (configuration {i} of {len(Q)}); start from another "
+        "configuration q (another IK branch), move the path, or widen the joint's "
+        "limits in the URDF",
+        s=s,
+    )

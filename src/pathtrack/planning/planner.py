@@ -41,7 +41,13 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from pathtrack.arrays import FloatArray
-from pathtrack.dynamics.joint_path import IKSettings, JointPath, compute_joint_path, solve_ik
+from pathtrack.dynamics.joint_path import (
+    IKSettings,
+    JointPath,
+    check_position_limits,
+    compute_joint_path,
+    solve_ik,
+)
 from pathtrack.dynamics.path_dynamics import PathDynamics
 from pathtrack.exceptions import InfeasiblePathError, LimitsError, PathtrackWarning
 from pathtrack.planning.constraints import PathInequalities
@@ -403,6 +409,10 @@ def resample_torques(
     ``s(t)`` (seeded by the joint path's interpolation), ``q'`` and ``q''``
     from the path kinematics, and the torque from ``pin.rnea(q, q' sd,
     q' sdd + q'' sd^2)``, with ``sdd`` the constant acceleration of the segment.
+
+    Raises:
+        KinematicsError: If a sample puts a joint past its position limits
+            (:func:`~pathtrack.dynamics.joint_path.check_position_limits`).
     """
     robot = dynamics.robot
     samples = plan.profile.sample(rate_hz)
@@ -417,6 +427,7 @@ def resample_torques(
         sd, sdd = float(samples.sd[i]), float(samples.sdd[i])
         Q[i] = q
         tau[i] = pin.rnea(robot.model, robot.data, q, dq * sd, dq * sdd + ddq * sd * sd)
+    check_position_limits(robot, Q, samples.s)
     limits = np.where(tau >= 0, robot.tau_max, -robot.tau_min)
     peak = float(np.max(np.abs(tau) / limits)) if k else 0.0
     return TorqueSamples(t=samples.t, s=samples.s, sd=samples.sd, sdd=samples.sdd, q=Q,

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from pathtrack import KinematicsError, OperationalSpace, PolarCircle, load_robot
-from pathtrack.dynamics import PathDynamics, compute_joint_path, solve_ik
-from pathtrack.robot import difference
+from pathtrack.dynamics import PathDynamics, check_position_limits, compute_joint_path, solve_ik
+from pathtrack.robot import RobotModel, difference
 from tests._finite_diff import assert_close
 from tests.unit.dynamics.systems import SYSTEMS, build_system
 
@@ -76,3 +77,57 @@ def test_interpolation_between_nodes_matches_the_exact_ik(joint_path_case):
         assert np.max(np.abs(robot.difference(q_exact, q))) < 1e-9
         assert_close(dq, dq_exact, rtol=1e-7, atol=1e-8, what="interpolated q'")
         assert_close(ddq, ddq_exact, rtol=1e-5, atol=1e-6, what="interpolated q''")
+
+
+def _planar2_with_joint2_limits(tmp_path, lower, upper):
+    """planar2 from a copy of its URDF whose joint2 has the position limits (lower, upper)."""
+    urdf = load_robot("planar2").urdf_path.read_text()
+    wide = 'lower="-6.283185307179586" upper="6.283185307179586" effort="1"'
+    assert urdf.count(wide) == 1
+    path = tmp_path / "planar2_narrow.urdf"
+    path.write_text(urdf.replace(wide, f'lower="{lower}" upper="{upper}" effort="1"'))
+    return load_robot(path, tool_frame="tool")
+
+
+def test_planar2_on_the_papers_circle_is_within_its_joint_limits():
+    robot = load_robot("planar2")  # +-2 pi on both joints
+    np.testing.assert_allclose(robot.model.upperPositionLimit, [2 * np.pi, 2 * np.pi])
+    dynamics = PathDynamics(robot, PolarCircle([0.4, 0.0], 0.1))
+    path = compute_joint_path(dynamics, np.linspace(0, 2 * np.pi, 201), [-0.5, 1.2])
+    assert path.q[:, 1].max() == pytest.approx(2 * np.pi / 3)  # the elbow bends to 2.094 rad
+    check_position_limits(robot, path.q, path.s)
+
+
+def test_a_path_past_a_joint_limit_names_the_joint_the_limit_the_value_and_s(tmp_path):
+    robot = _planar2_with_joint2_limits(tmp_path, -1.5, 1.5)
+    dynamics = PathDynamics(robot, PolarCircle([0.4, 0.0], 0.1))
+    s = np.linspace(0, 2 * np.pi, 201)
+    expected = (r"drives joint 'joint2' past its upper position limit 1\.5: q = 1\.502\d* "
+                r"at s = 1\.288\d* .*start from another configuration q")
+    with pytest.raises(KinematicsError, match=expected) as info:
+        compute_joint_path(dynamics, s, [-0.5, 1.2])
+    assert info.value.s == pytest.approx(s[41])  # the first node past 1.5 rad
+
+
+def test_lower_limits_are_checked_and_continuous_or_unlimited_joints_skipped(tmp_path):
+    robot = _planar2_with_joint2_limits(tmp_path, 1.0, 3.0)
+    with pytest.raises(KinematicsError, match=r"'joint2' past its lower position limit 1: "
+                                              r"q = 0\.5 at s = 0\.2 \(configuration 2 of 3\)"):
+        check_position_limits(robot, [[0.0, 1.0], [0.0, 2.0], [0.0, 0.5]], [0.0, 0.1, 0.2])
+    check_position_limits(robot, [[0.0, 1.0 - 1e-12]], [0.0])  # within the IK round-off slack
+    continuous = load_robot("kinova")  # joint 1 is continuous: (cos, sin) coordinates
+    assert continuous.model.joints[1].nq == 2
+    q = continuous.model.upperPositionLimit.copy()  # joint 2's upper limit, 5.46 rad
+    q[:2] = [1.0, 0.0]
+    check_position_limits(continuous, [q], [0.0])
+    q[2] += 0.1
+    with pytest.raises(KinematicsError, match=r"'j2s6s200_joint_2' past its upper"):
+        check_position_limits(continuous, [q], [0.0])
+    planar2 = load_robot("planar2")
+    model = pin.Model(planar2.model)
+    model.lowerPositionLimit = np.array([-np.inf, -2.0])
+    model.upperPositionLimit = np.array([np.inf, 2.0])
+    unlimited = RobotModel(model, name="planar2", urdf_path=planar2.urdf_path, tool_frame="tool")
+    check_position_limits(unlimited, [[100.0, 1.9]], [0.0])  # joint1 has no limits
+    with pytest.raises(KinematicsError, match=r"'joint2' past its lower position limit -2"):
+        check_position_limits(unlimited, [[100.0, -2.1]], [0.0])
