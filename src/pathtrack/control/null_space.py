@@ -19,6 +19,7 @@ moves no path coordinate.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 
@@ -86,6 +87,9 @@ class PostureTask:
         self._limit_q = np.array([r[1] for r in rows], dtype=int)
         self._lower = lower[self._limit_q] + self.gains.limit_margin
         self._upper = upper[self._limit_q] - self.gains.limit_margin
+        # a vector-space configuration (nq == nv: revolute and prismatic joints only)
+        # lets q_n(s) be one small matrix product of a precomputed polynomial table
+        self._table = _QuinticTable(joint_path) if robot.nq == robot.nv else None
 
     def acceleration(self, q: FloatArray, v: FloatArray, s: float, sd: float,
                      sdd: float) -> tuple[FloatArray, float]:
@@ -97,8 +101,12 @@ class PostureTask:
                             sd: float) -> tuple[FloatArray, FloatArray, float]:
         """Return ``theta_dd_0 = a + q_n' sdd`` as ``(a, q_n')`` and ``|q_n(s) - q|`` [rad]."""
         gains = self.gains
-        q_n, dq_n, ddq_n = self.joint_path.evaluate(s, self.robot)
-        error = self.robot.difference(q, q_n)
+        if self._table is not None:
+            q_n, dq_n, ddq_n = self._table.evaluate(s)
+            error = q_n - q
+        else:
+            q_n, dq_n, ddq_n = self.joint_path.evaluate(s, self.robot)
+            error = self.robot.difference(q, q_n)
         acc = ddq_n * (sd * sd) + gains.kp * error + gains.kv * (dq_n * sd - v)
         if self._limit_q.size:
             qs = q[self._limit_q]
@@ -106,3 +114,50 @@ class PostureTask:
             if push.any():
                 acc[self._limit_v] += gains.kp * push
         return acc, dq_n, float(np.linalg.norm(error))
+
+
+class _QuinticTable:
+    """:meth:`JointPath.evaluate` for a vector-space configuration, from a table.
+
+    The same quintic Hermite segments, expanded once into monomials of the segment's
+    local coordinate ``tau``: ``q = q_i + [tau .. tau^5] C_i`` (and its derivatives),
+    one ``(3, 5) @ (5, nv)`` product per call instead of some thirty vector operations.
+    """
+
+    # the Hermite basis h10, h20, h01, h11, h21 of JointPath.evaluate in tau^1 .. tau^5
+    _BASIS = np.array([
+        [1.0, 0.0, -6.0, 8.0, -3.0],
+        [0.0, 0.5, -1.5, 1.5, -0.5],
+        [0.0, 0.0, 10.0, -15.0, 6.0],
+        [0.0, 0.0, -4.0, 7.0, -3.0],
+        [0.0, 0.0, 0.5, -1.0, 0.5],
+    ])
+
+    def __init__(self, joint_path: JointPath) -> None:
+        s = np.asarray(joint_path.s, dtype=float)
+        q, dq, ddq = (np.asarray(a, dtype=float) for a in
+                      (joint_path.q, joint_path.dq, joint_path.ddq))
+        h = np.diff(s)[:, None]
+        terms = np.stack([dq[:-1] * h, ddq[:-1] * h * h, q[1:] - q[:-1], dq[1:] * h,
+                          ddq[1:] * h * h], axis=1)  # (N, 5, nv)
+        self._coef = np.einsum("bp,nbv->npv", self._BASIS, terms)  # (N, 5 powers, nv)
+        self._q = q
+        self._grid = s.tolist()
+        self._h = h[:, 0].tolist()
+
+    def evaluate(self, s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return ``(q, q', q'')`` at ``s`` (clamped to the grid)."""
+        grid = self._grid
+        s = min(max(float(s), grid[0]), grid[-1])
+        i = min(max(bisect.bisect_right(grid, s) - 1, 0), len(grid) - 2)
+        h = self._h[i]
+        u = (s - grid[i]) / h
+        u2 = u * u
+        u3 = u2 * u
+        powers = np.array([
+            [u, u2, u3, u3 * u, u3 * u2],
+            [1.0 / h, 2.0 * u / h, 3.0 * u2 / h, 4.0 * u3 / h, 5.0 * u3 * u / h],
+            [0.0, 2.0 / (h * h), 6.0 * u / (h * h), 12.0 * u2 / (h * h), 20.0 * u3 / (h * h)],
+        ])
+        out = powers.dot(self._coef[i])
+        return self._q[i] + out[0], out[1], out[2]

@@ -184,24 +184,43 @@ def zonotope_rows(
     r = nv - m
     if null is None:
         null = np.linalg.svd(J_Minv)[2][m:].T
-    others, minors, signs = _facet_tables(nv, m)  # T: (k, r + 1)
-    K_T = null[others]  # (k, r + 1, r)
-    if r == 1:
-        c = np.stack([K_T[:, 1, 0], -K_T[:, 0, 0]], axis=1)
-    elif r == 0:
-        c = np.ones((others.shape[0], 1))
-    else:  # c_j = (-1)^j det(K_T without row j)
-        c = signs * np.linalg.det(K_T[:, minors])
+    mid, half = 0.5 * (lower + upper), 0.5 * (upper - lower)
+    if r == 1:  # the usual redundant arm: c = (k_j, -k_i) for each pair T = (i, j)
+        i, j = _pairs(nv)
+        k = null[:, 0]
+        k_i, k_j = k[i], k[j]
+        combined = J_Minv[:, i] * k_j - J_Minv[:, j] * k_i  # A_T c, (m, K)
+        centre = k_j * mid[i] - k_i * mid[j]
+        spread = np.abs(k_j) * half[i] + np.abs(k_i) * half[j]
+    else:
+        others, minors, signs = _facet_tables(nv, m)  # T: (K, r + 1)
+        if r == 0:
+            c = np.ones((others.shape[0], 1))
+        else:  # c_j = (-1)^j det(K_T without row j)
+            c = signs * np.linalg.det(null[others][:, minors])
+        combined = np.einsum("ikj,kj->ik", J_Minv[:, others], c)
+        centre = np.einsum("kj,kj->k", c, mid[others])
+        spread = np.einsum("kj,kj->k", np.abs(c), half[others])
     # n = (A A^T)^-1 A_T c, for every facet at once
-    normals = solve(J_Minv.dot(J_Minv.T), np.einsum("ikj,kj->ik", J_Minv[:, others], c)).T
+    normals = solve(J_Minv.dot(J_Minv.T), combined).T
     norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
     keep = norms > 1e-12 * float(norms.max())  # dependent generators span no facet
     if not keep.all():
-        normals, norms, c, others = normals[keep], norms[keep], c[keep], others[keep]
-    c = c / norms[:, None]
-    centre = np.einsum("kj,kj->k", c, 0.5 * (lower + upper)[others])
-    spread = np.einsum("kj,kj->k", np.abs(c), 0.5 * (upper - lower)[others])
-    return normals / norms[:, None], centre - spread, centre + spread
+        normals, norms, centre, spread = normals[keep], norms[keep], centre[keep], spread[keep]
+    inv = 1.0 / norms
+    return normals * inv[:, None], (centre - spread) * inv, (centre + spread) * inv
+
+
+def _pairs(nv: int) -> tuple[np.ndarray, np.ndarray]:
+    """The index pairs ``i < j`` of ``nv`` generators (cached)."""
+    pairs = _PAIRS.get(nv)
+    if pairs is None:
+        others = _facet_tables(nv, nv - 1)[0]
+        pairs = _PAIRS[nv] = (others[:, 0].copy(), others[:, 1].copy())
+    return pairs
+
+
+_PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def _facet_tables(nv: int, m: int) -> tuple[np.ndarray, np.ndarray, FloatArray]:

@@ -307,8 +307,11 @@ def null_basis(J: FloatArray, M: FloatArray, H: FloatArray | None = None) -> Flo
     """
     m, nv = J.shape
     if H is not None and nv - m == 1:
-        N = np.eye(nv) - H.dot(J)
-        z = N[:, int(np.argmax(np.einsum("ij,ij->j", N, N)))]
+        # a column e_k - H J e_k of the projector I - H J; the one of the largest
+        # diagonal 1 - (H J)_kk is the farthest from zero
+        k = int(np.argmin(np.einsum("ij,ji->i", H, J)))
+        z = -H.dot(J[:, k])
+        z[k] += 1.0
         return (z / math.sqrt(float(z.dot(M).dot(z))))[:, None]
     # the last right singular vectors span the null space (Euclidean-orthonormal)
     Z0 = np.linalg.svd(J)[2][m:].T

@@ -182,3 +182,16 @@ def test_the_null_space_in_the_budget_enlarges_the_reachable_set(redundant_arms,
                         strictly += 1
         assert robot.nv > dyn.coords.dim
     assert strictly > 0
+
+
+def test_the_posture_tasks_table_is_the_joint_paths_quintic_hermite(joint_paths,
+                                                                   redundant_arms):
+    """``q_n(s)`` of the posture task (a monomial table) against ``JointPath.evaluate``."""
+    from pathtrack.control.null_space import _QuinticTable
+
+    path, robot = joint_paths[0], redundant_arms[0][0].robot
+    table = _QuinticTable(path)
+    for s in np.linspace(path.s[0], path.s[-1], 257):
+        for mine, reference in zip(table.evaluate(s), path.evaluate(s, robot), strict=True):
+            assert_close(mine, reference, rtol=0, atol=1e-9 * (1 + np.abs(reference).max()),
+                         what=f"q_n at s = {s}")
