@@ -55,8 +55,8 @@ def test_the_plan_keeps_torque_and_velocity_limits(redundant):
 
 
 def test_undisturbed_the_arm_stays_on_the_path_and_on_its_joint_path(redundant):
-    """Measured: panda 0.0139 mm, 0.0007 deg, 1.0075 x the plan, posture within 0.0024 rad;
-    ur5 0.0643 mm, 1.0113 x, 0.0006 rad. Conventional: 0.263 and 0.229 mm."""
+    """Measured: panda 0.0139 mm, 0.0007 deg, 1.0075 x the plan, posture within 0.0017 rad;
+    ur5 0.0643 mm, 1.0089 x, 0.0003 rad. Conventional: 0.271 and 0.264 mm."""
     _, dynamics, plan, _ = redundant
     result = _run(redundant, runs.PlantSettings())
     summary = result.summary
@@ -64,7 +64,7 @@ def test_undisturbed_the_arm_stays_on_the_path_and_on_its_joint_path(redundant):
     assert summary.max_path_error_mm <= 0.1
     if dynamics.coords.dim == 6:
         assert summary.max_orientation_error_deg <= 0.05
-    assert summary.completion_time_s <= 1.015 * plan.duration
+    assert summary.completion_time_s <= 1.01 * plan.duration
     assert np.nanmax(result.rollout.diagnostics["null_error"]) <= 0.05
     conventional = _run(redundant, runs.PlantSettings(), runs.ControllerKind.CONVENTIONAL)
     assert conventional.summary.max_path_error_mm > 3 * summary.max_path_error_mm
@@ -72,8 +72,10 @@ def test_undisturbed_the_arm_stays_on_the_path_and_on_its_joint_path(redundant):
 
 def test_friction_and_a_payload_the_controller_does_not_know(redundant):
     """The file's plant (Coulomb and viscous friction, a 1 kg payload), and each alone:
-    within 1 mm with friction, 3 mm with the payload (measured 0.014-0.068 mm); the
-    conventional controller leaves the path by 49 and 8.9 mm on the file's plant."""
+    within 1 mm with friction, 3 mm with the payload (measured 0.014-0.069 mm), the
+    posture within 0.05 rad of the joint path (0.0045-0.009 rad; 0.40 rad with the payload
+    before the posture took the lead where no sdd left it feasible); the conventional
+    controller leaves the path by 36.9 and 10.1 mm on the file's plant."""
     _, _, plan, spec = redundant
     friction = _run(redundant, runs.PlantSettings(disturbances=spec.plant.disturbances))
     assert friction.summary.max_path_error_mm <= 1.0
@@ -85,5 +87,7 @@ def test_friction_and_a_payload_the_controller_does_not_know(redundant):
     both = _run(redundant, spec.plant)
     assert both.summary.max_path_error_mm <= 3.0
     assert both.summary.end_reason == "arrived"
+    for result in (friction, payload, both):
+        assert np.nanmax(result.rollout.diagnostics["null_error"]) <= 0.05
     conventional = _run(redundant, spec.plant, runs.ControllerKind.CONVENTIONAL)
     assert conventional.summary.max_path_error_mm > 20 * both.summary.max_path_error_mm

@@ -131,14 +131,22 @@ class ModelEstimator:
     Args:
         robot: The controller's model (the URDF's); it is copied, never modified.
         settings: Prior, forgetting, friction columns.
+        semidefinite: Write every body's pseudo-inertia into the model as the nearest
+            positive semi-definite one (the estimate may sit up to ``1e-3`` of its trace
+            outside, see ``_physical``). A redundant arm needs it: its null-space inertia
+            must stay positive (kinova on a position path met -8e-5 and failed).
+            Off by default, which keeps the square arms' figures as published (the
+            paper's friction run would move from 0.014 to 0.012 mm).
 
     Attributes:
         robot: The private copy whose ``pin.Model`` inertias hold the current
             estimate (use it for ``M``, ``b`` and the path dynamics).
     """
 
-    def __init__(self, robot: RobotModel, settings: CorrectionSettings | None = None) -> None:
+    def __init__(self, robot: RobotModel, settings: CorrectionSettings | None = None, *,
+                 semidefinite: bool = False) -> None:
         self.settings = settings if settings is not None else CorrectionSettings()
+        self._semidefinite = bool(semidefinite)
         model = pin.Model(robot.model)
         self.robot = _rebuilt(robot, model)
         self._model = model
@@ -372,6 +380,8 @@ class ModelEstimator:
         for j in range(self.n_bodies):
             p = phi[_PARAMS_PER_BODY * j: _PARAMS_PER_BODY * (j + 1)]
             if p[0] > 0.0:
+                if self._semidefinite:
+                    p = _semidefinite(p)
                 model.inertias[j + 1] = pin.Inertia.FromDynamicParameters(p)
         if self._n_friction:
             nv, base = self.nv, self.n_inertial
@@ -580,3 +590,16 @@ def _pseudo_inertia(p: FloatArray) -> FloatArray:
 
 #: ``E_k`` with ``pseudo_inertia(theta) = sum_k theta_k E_k``, shape ``(10, 4, 4)``.
 _BASIS = np.array([_pseudo_inertia(e) for e in np.eye(_PARAMS_PER_BODY)])
+#: Least-squares map from a pseudo-inertia (16 entries) back to the 10 parameters.
+_UNBASIS = np.linalg.pinv(_BASIS.reshape(_PARAMS_PER_BODY, 16))
+
+
+def _semidefinite(p: FloatArray) -> FloatArray:
+    """Return one body's parameters with the negative eigenvalues of its pseudo-inertia
+    raised to zero (``p`` itself when there are none: the usual case)."""
+    pseudo = p.dot(_BASIS.reshape(_PARAMS_PER_BODY, 16)).reshape(4, 4)
+    values, vectors = np.linalg.eigh(pseudo)
+    if values[0] >= 0.0:
+        return p
+    fixed = (vectors * np.maximum(values, 0.0)).dot(vectors.T)
+    return fixed.reshape(16).dot(_UNBASIS)

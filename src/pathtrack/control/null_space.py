@@ -35,8 +35,8 @@ class PostureGains:
     """Gains of the null-space posture task.
 
     Attributes:
-        kp: Stiffness toward ``q_n(s)``, in [1/s^2] (2500: a 50 rad/s bandwidth).
-        kv: Damping, in [1/s] (100: critically damped with ``kp = 2500``).
+        kp: Stiffness toward ``q_n(s)``, in [1/s^2] (10^4: a 100 rad/s bandwidth).
+        kv: Damping, in [1/s] (200: critically damped with ``kp = 10^4``).
         limit_margin: Joints closer than this to a position limit are pushed away
             from it, in [rad] ([m] for prismatic joints).
         band: The posture error ``|q_n(s) - q|`` [rad] at which the path speed has
@@ -44,10 +44,10 @@ class PostureGains:
             :class:`~pathtrack.control.PathTrackingController`); must be > 0.
     """
 
-    kp: float = 2500.0
-    kv: float = 100.0
+    kp: float = 1e4
+    kv: float = 200.0
     limit_margin: float = 0.05
-    band: float = 0.02
+    band: float = 0.005
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):

@@ -200,7 +200,8 @@ class PathTrackingController(Controller):
         self._model = dynamics
         self._rows: ParametricTorqueRows | None = None
         if self.correction.enabled:
-            self._estimator = ModelEstimator(dynamics.robot, self.correction)
+            self._estimator = ModelEstimator(dynamics.robot, self.correction,
+                                             semidefinite=dynamics.redundancy > 0)
             self._model = PathDynamics(self._estimator.robot, dynamics.coords,
                                        cond_max=dynamics.cond_max)
             if joint_path is not None:
@@ -407,6 +408,9 @@ class PathTrackingController(Controller):
             kept = lo if sdd < lo else (hi if sdd > hi else sdd)
             share = max(0.0, 1.0 - null_error / posture.gains.band)
             sdd = kept + share * (sdd - kept)
+        else:
+            # no sdd keeps the posture's w: the (sdd, w) within the box closest to it
+            sdd = self._posture_first(ps, MZ, xdd, acc, dq_n, sdd, lower, upper)
         task = ps.M_tilde.dot(np.append(xdd, sdd))
         w0 = MZ.T.dot(acc + dq_n * sdd)  # Z^T M theta_dd_0
         if Z.shape[1] == 1:
@@ -426,6 +430,31 @@ class PathTrackingController(Controller):
                 except SolverError:
                     w = pull_inside(w0, rows)
         return sdd, (task + MZ.dot(w)).tolist(), null_error
+
+    def _posture_first(
+        self, ps: PathState, MZ: np.ndarray, xdd: np.ndarray, acc: np.ndarray,
+        dq_n: np.ndarray, sdd: float, lower: np.ndarray, upper: np.ndarray,
+    ) -> float:
+        """Return the ``sdd`` of ``min |w - Z^T M (acc + q_n' sdd)|^2 + eps (sdd - sdd_c)^2``
+        over the ``(sdd, w)`` the box allows at ``xdd`` (a QP through qpsolvers): the
+        posture first where no ``sdd`` leaves its ``w`` feasible, then the speed."""
+        r = MZ.shape[1]
+        g = MZ.T.dot(dq_n)  # w of the posture per unit sdd
+        R = np.hstack([-g[:, None], np.eye(r)])  # w - g sdd
+        target = MZ.T.dot(acc)
+        eps = POSTURE_SPEED_WEIGHT
+        P = R.T.dot(R)
+        P[0, 0] += eps
+        q = -R.T.dot(target)
+        q[0] -= eps * sdd
+        rows = np.hstack([ps.m_s[:, None], MZ])
+        fixed = ps.M_x.dot(xdd)
+        try:
+            z = self.projector.solve(P, q, np.vstack([rows, -rows]),
+                                     np.concatenate([upper - fixed, fixed - lower]))
+        except SolverError:
+            return sdd
+        return float(z[0])
 
     # ------------------------------------------------------------ model correction
     def _learn(self, state: PlantState) -> None:
@@ -567,6 +596,10 @@ TORQUE_CHECK_RTOL = 1e-6
 #: An estimate whose parameters moved by less than this (relative to the prior's spread)
 #: at an update has settled: the next update comes twice as late (up to 8 times) [-].
 SETTLED_CHANGE = 1e-3
+
+#: Weight of the path speed against the posture where no sdd keeps the posture's
+#: null-space acceleration (``PathTrackingController._posture_first``) [-].
+POSTURE_SPEED_WEIGHT = 1e-4
 
 #: Gain of the stall guard's acceleration shortfall integrator, per period [-].
 STALL_GAIN = 0.02

@@ -289,6 +289,26 @@ class Projector:
             P, G = self._csc(P), self._csc(G)
         return self._problem(P=P, q=-np.asarray(xdd_c, dtype=float), G=G, h=reachable.h)
 
+    def solve(self, P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray) -> FloatArray:
+        """Return ``argmin 1/2 z^T P z + q^T z  s.t.  G z <= h`` (a general small QP).
+
+        Raises:
+            SolverError: If the solver fails or finds no solution.
+        """
+        if self._sparse:
+            P, G = self._csc(P), self._csc(G)
+        problem = self._problem(P=P, q=q, G=G, h=h)
+        start = time.perf_counter()
+        try:
+            solution = self._solve_problem(problem, solver=self.solver, **self._options)
+        except Exception as exc:  # noqa: BLE001 - any solver failure becomes a SolverError
+            raise SolverError(f"QP solver {self.solver!r} failed: {exc}", problem) from exc
+        finally:
+            self.last_solve_time = time.perf_counter() - start
+        if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
+            raise SolverError(f"QP solver {self.solver!r} found no solution", problem, solution)
+        return np.asarray(solution.x, dtype=float)
+
     def project(self, xdd_c: FloatArray, reachable: ReachableSet) -> FloatArray:
         """Return the point of ``U~'`` closest to ``xdd_c``.
 

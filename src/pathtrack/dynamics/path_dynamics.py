@@ -312,11 +312,27 @@ def null_basis(J: FloatArray, M: FloatArray, H: FloatArray | None = None) -> Flo
         k = int(np.argmin(np.einsum("ij,ji->i", H, J)))
         z = -H.dot(J[:, k])
         z[k] += 1.0
-        return (z / math.sqrt(float(z.dot(M).dot(z))))[:, None]
+        weight = float(z.dot(M).dot(z))
+        if not weight > 0.0:
+            raise _not_positive(weight)
+        return (z / math.sqrt(weight))[:, None]
     # the last right singular vectors span the null space (Euclidean-orthonormal)
     Z0 = np.linalg.svd(J)[2][m:].T
     gram = Z0.T.dot(M).dot(Z0)
     if gram.shape[0] == 1:
+        if not gram[0, 0] > 0.0:
+            raise _not_positive(float(gram[0, 0]))
         return Z0 / math.sqrt(float(gram[0, 0]))
-    L = np.linalg.cholesky(gram)
+    try:
+        L = np.linalg.cholesky(gram)
+    except np.linalg.LinAlgError:
+        raise _not_positive(float(np.min(np.linalg.eigvalsh(gram)))) from None
     return np.linalg.solve(L, Z0.T).T  # Z0 L^-T
+
+
+def _not_positive(value: float) -> ModelError:
+    return ModelError(
+        f"the joint-space inertia M is not positive definite on the null space of J "
+        f"(smallest value {value:.3g}): the model's inertial parameters are not physical "
+        "(check the URDF's masses and inertias) or the state is not finite"
+    )

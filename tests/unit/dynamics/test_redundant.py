@@ -195,3 +195,34 @@ def test_the_posture_tasks_table_is_the_joint_paths_quintic_hermite(joint_paths,
         for mine, reference in zip(table.evaluate(s), path.evaluate(s, robot), strict=True):
             assert_close(mine, reference, rtol=0, atol=1e-9 * (1 + np.abs(reference).max()),
                          what=f"q_n at s = {s}")
+
+
+def test_an_indefinite_inertia_on_the_null_space_is_a_clear_error():
+    from pathtrack.dynamics.path_dynamics import null_basis
+
+    J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    M = np.diag([1.0, 1.0, -1e-4])  # not an inertia: negative along the null space
+    H = np.linalg.pinv(J)
+    for kwargs in ({"H": H}, {}):
+        with pytest.raises(ModelError, match=r"not positive definite on the null space"):
+            null_basis(J, M, **kwargs)
+    M2 = np.diag([1.0, 1.0, 1.0, -1e-4])
+    with pytest.raises(ModelError, match=r"not positive definite"):
+        null_basis(np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]), M2)
+
+
+def test_a_pseudo_inertia_a_hair_outside_is_written_as_the_nearest_semidefinite_one():
+    from pathtrack.control.estimation import _BASIS, _semidefinite
+
+    def pseudo(p):
+        return p.dot(_BASIS.reshape(10, 16)).reshape(4, 4)
+
+    # a 1 kg thin rod along x (no inertia about x), its Ixx pushed below zero
+    good = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.1])
+    assert np.array_equal(_semidefinite(good), good)  # consistent: untouched
+    bad = good.copy()
+    bad[4] = -2e-4  # Ixx
+    assert np.linalg.eigvalsh(pseudo(bad))[0] < 0
+    fixed = _semidefinite(bad)
+    assert np.linalg.eigvalsh(pseudo(fixed))[0] >= -1e-12
+    assert np.abs(fixed - bad).max() < 5e-4  # the nearest: a small change
