@@ -131,6 +131,29 @@ def test_nominal_robot_follows_the_plan_in_time(paper):
     np.testing.assert_allclose(end, coords.path_point(coords.s_range[1]), atol=1e-6)
 
 
+def test_nominal_robot_of_a_redundant_arm_shows_the_null_space_motion():
+    """ur5 on a position circle: the nominal robot is q_n(s_n(t)), on the path and with the
+    joint path's null-space coordinates held, not any configuration on the path; and it
+    moves in the null space (the configuration changes beyond what the path fixes)."""
+    experiment = load_experiment("ur5_position")
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=300)).plan(experiment.q_start)
+    robot, coords = experiment.robot, experiment.coords
+    C, q0 = plan.joint_path.null_constraint
+    K = int(plan.duration / 1e-3)
+    rollout = make_rollout(np.tile(q0, (K, 1)), np.zeros((K, robot.nv), dtype=bool))
+    frames = playback_frames(rollout, robot, nominal=plan, fps=30.0)
+    q_nominal = frames.nominal_q
+    assert q_nominal.shape == (len(frames), robot.nq)
+    for f in range(0, len(frames), 3):
+        s = float(plan.profile.s_at_time(frames.time[f]))
+        y = robot.operational_point(q_nominal[f], coords.space)
+        np.testing.assert_allclose(y, coords.path_point(s), atol=1e-6)
+        assert np.abs(C @ robot.difference(q0, q_nominal[f])).max() < 1e-6
+    # the wrist joints (free on a position path) move with the joint path
+    assert np.ptp(q_nominal[:, 3:], axis=0).max() > 0.05
+
+
 def test_bad_playback_settings_raise(planar2, ur5):
     rollout = make_rollout(np.zeros((10, 2)), np.zeros((10, 2), dtype=bool))
     with pytest.raises(PlaybackError, match="fps"):
