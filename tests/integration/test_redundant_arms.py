@@ -91,3 +91,31 @@ def test_friction_and_a_payload_the_controller_does_not_know(redundant):
         assert np.nanmax(result.rollout.diagnostics["null_error"]) <= 0.05
     conventional = _run(redundant, spec.plant, runs.ControllerKind.CONVENTIONAL)
     assert conventional.summary.max_path_error_mm > 20 * both.summary.max_path_error_mm
+
+
+def test_a_closed_figure_eight_it_was_not_tuned_for(redundant):
+    """A figure-eight (a closed Frenet curve, 0.73 m long) in the tilted plane, from the
+    tool's start: the joint path closes, and on the file's plant (friction and the 1 kg
+    payload) the arm stays within 1 mm (measured 0.103 mm on panda, 0.146 on ur5; the
+    conventional controller 286 and 29.4 mm)."""
+    import pinocchio as pin
+
+    from pathtrack.paths import FrenetCurve, PoseCoordinates
+    from pathtrack.paths.pose import ConstantOrientation
+
+    experiment, dynamics, _, spec = redundant
+    robot = experiment.robot
+    tool = robot.tool_placement(np.asarray(experiment.q_start, dtype=float))
+    R = pin.utils.rpyToMatrix(0.4, 0.3, 0.0)
+    u = np.linspace(0.0, 2 * np.pi, 41)[:-1]
+    eight = np.stack([0.12 * np.sin(u), 0.12 * np.sin(u) * np.cos(u)], axis=1)
+    curve = FrenetCurve(tool.translation + eight @ R[:, :2].T, closed=True)
+    coords = (PoseCoordinates(curve, ConstantOrientation(tool.rotation))
+              if dynamics.coords.dim == 6 else curve)
+    figure = PathDynamics(robot, coords)
+    plan = MinTimePlanner(figure).plan(experiment.q_start)
+    assert np.abs(plan.joint_path.q[-1] - plan.joint_path.q[0]).max() < 1e-9
+    result = runs.run(dataclasses.replace(spec, plant=spec.plant), figure, plan)
+    assert result.summary.end_reason == "arrived"
+    assert result.summary.max_path_error_mm <= 1.0
+    assert result.summary.peak_torque_ratio <= 1.0 + 1e-9
