@@ -43,6 +43,7 @@ from pathtrack.control.projection import (
     Projector,
     ReachableSet,
     interval_from_torques,
+    interval_with_null,
     pull_inside,
     reachable_set,
     zonotope_rows,
@@ -305,16 +306,25 @@ class PathTrackingController(Controller):
                 state.v.tolist(), hs, scale, b_tilde, lower_l, upper_l)
             shifted = True
         box = None
+        pairwise = False  # one null direction: the sdd interval by interval_with_null
         if self._posture is not None:
-            # rows of the accelerations the whole box allows, the null space included
+            # the accelerations the whole box allows, the null space included
             box = (np.array(lower_l), np.array(upper_l)) if shifted else (lower, upper)
-            G, lower, upper = zonotope_rows(ps.J_Minv, *box, ps.M.dot(ps.null_basis))
-            M_x, m_s = G[:, :-1], G[:, -1]
-            sigmas, lower_l, upper_l = m_s.tolist(), lower.tolist(), upper.tolist()
-            shifted = False
+            MZ = ps.M.dot(ps.null_basis)
+            if MZ.shape[1] == 1:
+                pairwise = True
+                mus = MZ[:, 0].tolist()
+            else:  # the zonotope's facets replace the joint rows
+                G, lower, upper = zonotope_rows(ps.J_Minv, *box, MZ)
+                M_x, m_s = G[:, :-1], G[:, -1]
+                sigmas, lower_l, upper_l = m_s.tolist(), lower.tolist(), upper.tolist()
+                shifted = False
         xdd = xdd_c
         r = M_x.dot(xdd_c).tolist()
-        lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
+        if pairwise:
+            lo, hi = interval_with_null(r, sigmas, mus, lower_l, upper_l)
+        else:
+            lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
         status = ControlStatus.OK
         qp_time = 0.0
         if lo <= hi:
@@ -325,9 +335,13 @@ class PathTrackingController(Controller):
                 self._integral = [i + e * dt for i, e in zip(self._integral, error, strict=True)]
         else:
             status = ControlStatus.PROJECTED
-            if shifted:
-                lower, upper = np.array(lower_l), np.array(upper_l)
-            reachable = reachable_set(M_x, m_s, lower, upper)
+            if pairwise:
+                G, z_lower, z_upper = zonotope_rows(ps.J_Minv, *box, MZ)
+                reachable = reachable_set(G[:, :-1], G[:, -1], z_lower, z_upper)
+            else:
+                if shifted:
+                    lower, upper = np.array(lower_l), np.array(upper_l)
+                reachable = reachable_set(M_x, m_s, lower, upper)
             try:
                 xdd_a = self.projector.project(xdd_c, reachable)
             except SolverError:
@@ -336,14 +350,18 @@ class PathTrackingController(Controller):
             qp_time = self.projector.last_solve_time
             xdd = xdd_a
             r = M_x.dot(xdd_a).tolist()
-            lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
+            if pairwise:
+                lo, hi = interval_with_null(r, sigmas, mus, lower_l, upper_l)
+            else:
+                lo, hi = interval_from_torques(r, sigmas, lower_l, upper_l)
             if lo > hi:  # the projection sits on a vertex: lo and hi agree to round-off
                 lo = hi = 0.5 * (lo + hi)
         sdd_a = self._sdd(s, sd, lo, hi)
         diagnostics = {"s": s, "sd": sd, "sdd": sdd_a, "qp_time": qp_time}
         if box is not None:
             # a redundant arm's torque: the rows above are the zonotope's, not the joints'
-            sdd_a, r, null_error = self._null_space_torque(ps, state, s, sd, xdd, sdd_a, box)
+            sdd_a, r, null_error = self._null_space_torque(ps, state, s, sd, xdd, sdd_a, box,
+                                                           MZ)
             sigmas = [0.0] * len(r)
             diagnostics["sdd"] = sdd_a
             diagnostics["null_error"] = null_error
@@ -380,7 +398,7 @@ class PathTrackingController(Controller):
 
     def _null_space_torque(
         self, ps: PathState, state: PlantState, s: float, sd: float, xdd: np.ndarray,
-        sdd: float, box: tuple[np.ndarray, np.ndarray],
+        sdd: float, box: tuple[np.ndarray, np.ndarray], MZ: np.ndarray,
     ) -> tuple[float, list[float], float]:
         """Return ``sdd``, ``M~ pdd + M Z w`` (the torque less ``b~``) and ``|q_n(s) - q|``.
 
@@ -394,11 +412,12 @@ class PathTrackingController(Controller):
         torque within the box: an interval for one null direction, a QP through
         qpsolvers for more.
         """
-        Z, M = ps.null_basis, ps.M
         lower, upper = box
         posture = self._posture
         acc, dq_n, null_error = posture.affine_acceleration(state.q, state.v, s, sd)
-        MZ = M.dot(Z)
+        if MZ.shape[1] == 1:
+            return self._one_null_direction(ps, MZ, xdd, sdd, acc, dq_n, lower, upper,
+                                            null_error)
         # the torque of the posture's w, affine in sdd: MZ MZ^T (acc + q_n' sdd)
         base = ps.M_x.dot(xdd) + MZ.dot(MZ.T.dot(acc))
         slope = ps.m_s + MZ.dot(MZ.T.dot(dq_n))
@@ -413,23 +432,45 @@ class PathTrackingController(Controller):
             sdd = self._posture_first(ps, MZ, xdd, acc, dq_n, sdd, lower, upper)
         task = ps.M_tilde.dot(np.append(xdd, sdd))
         w0 = MZ.T.dot(acc + dq_n * sdd)  # Z^T M theta_dd_0
-        if Z.shape[1] == 1:
-            lo, hi = interval_from_torques(task.tolist(), MZ[:, 0].tolist(), lower.tolist(),
-                                           upper.tolist())
-            w_0 = float(w0[0])
-            w = np.array([0.5 * (lo + hi) if lo > hi else min(max(w_0, lo), hi)])
+        torque = MZ.dot(w0)
+        if np.all(task + torque <= upper) and np.all(task + torque >= lower):
+            w = w0
         else:
-            torque = MZ.dot(w0)
-            if np.all(task + torque <= upper) and np.all(task + torque >= lower):
-                w = w0
-            else:
-                rows = ReachableSet(G=np.vstack([MZ, -MZ]),
-                                    h=np.concatenate([upper - task, task - lower]))
-                try:
-                    w = self.projector.project(w0, rows)
-                except SolverError:
-                    w = pull_inside(w0, rows)
+            rows = ReachableSet(G=np.vstack([MZ, -MZ]),
+                                h=np.concatenate([upper - task, task - lower]))
+            try:
+                w = self.projector.project(w0, rows)
+            except SolverError:
+                w = pull_inside(w0, rows)
         return sdd, (task + MZ.dot(w)).tolist(), null_error
+
+    def _one_null_direction(
+        self, ps: PathState, MZ: np.ndarray, xdd: np.ndarray, sdd: float, acc: np.ndarray,
+        dq_n: np.ndarray, lower: np.ndarray, upper: np.ndarray, null_error: float,
+    ) -> tuple[float, list[float], float]:
+        """:meth:`_null_space_torque` for one null direction, on floats (the usual
+        redundant arm: 7 joints on a pose path)."""
+        mz = MZ[:, 0]
+        mus = mz.tolist()
+        alpha, beta = float(mz.dot(acc)), float(mz.dot(dq_n))  # w0 = alpha + beta sdd
+        g = ps.M_x.dot(xdd).tolist()
+        sigmas = ps.m_s.tolist()
+        lower_l, upper_l = lower.tolist(), upper.tolist()
+        lo, hi = interval_from_torques(
+            [g_i + m * alpha for g_i, m in zip(g, mus, strict=True)],
+            [s_i + m * beta for s_i, m in zip(sigmas, mus, strict=True)], lower_l, upper_l)
+        if lo <= hi:
+            kept = lo if sdd < lo else (hi if sdd > hi else sdd)
+            share = max(0.0, 1.0 - null_error / self._posture.gains.band)
+            sdd = kept + share * (sdd - kept)
+        else:
+            # no sdd keeps the posture's w: the (sdd, w) within the box closest to it
+            sdd = self._posture_first(ps, MZ, xdd, acc, dq_n, sdd, lower, upper)
+        task = [g_i + s_i * sdd for g_i, s_i in zip(g, sigmas, strict=True)]
+        lo, hi = interval_from_torques(task, mus, lower_l, upper_l)
+        w = alpha + beta * sdd
+        w = 0.5 * (lo + hi) if lo > hi else (lo if w < lo else (hi if w > hi else w))
+        return sdd, [t_i + m * w for t_i, m in zip(task, mus, strict=True)], null_error
 
     def _posture_first(
         self, ps: PathState, MZ: np.ndarray, xdd: np.ndarray, acc: np.ndarray,

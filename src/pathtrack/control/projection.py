@@ -104,6 +104,67 @@ def interval_from_torques(
     return lo, hi
 
 
+def interval_with_null(
+    r: list[float], sigmas: list[float], mus: list[float], lower: list[float],
+    upper: list[float],
+) -> tuple[float, float]:
+    """:func:`interval_from_torques` with one null-space direction in the budget.
+
+    The ``sdd`` for which some ``w`` keeps every joint within
+    ``lower_i <= r_i + sigma_i sdd + mu_i w <= upper_i`` (``mu = M Z``, the torque of a
+    unit null-space acceleration): each joint with ``mu_i != 0`` bounds ``w`` between two
+    lines in ``sdd``, and ``w`` exists where every lower line is below every upper line
+    (Fourier-Motzkin elimination of ``w``, the pairs of :func:`zonotope_rows`, on floats
+    and without the facets' normals). Joints with ``mu_i = 0`` bound ``sdd`` directly.
+
+    Returns:
+        ``(sdd_min, sdd_max)``; empty (``sdd_min > sdd_max``) when no ``sdd`` is possible.
+    """
+    scale = max(map(abs, mus))
+    tiny = 1e-12 * scale if scale > 0 else 1e-300
+    lo, hi = -math.inf, math.inf
+    starts, ends, slopes = [], [], []  # w >= start + slope sdd, w <= end + slope sdd
+    direct_r, direct_s, direct_l, direct_u = [], [], [], []
+    for r_i, sigma, mu, l_i, u_i in zip(r, sigmas, mus, lower, upper, strict=True):
+        a, b = l_i - r_i, u_i - r_i
+        if mu > tiny:
+            starts.append(a / mu)
+            ends.append(b / mu)
+            slopes.append(-sigma / mu)
+        elif mu < -tiny:
+            starts.append(b / mu)
+            ends.append(a / mu)
+            slopes.append(-sigma / mu)
+        else:
+            direct_r.append(r_i)
+            direct_s.append(sigma)
+            direct_l.append(l_i)
+            direct_u.append(u_i)
+    if direct_r:
+        lo, hi = interval_from_torques(direct_r, direct_s, direct_l, direct_u)
+        if lo > hi:
+            return lo, hi
+    slope_scale = max(map(abs, slopes), default=0.0)
+    flat = 1e-12 * slope_scale if slope_scale > 0 else 1e-300
+    for i, (start, slope_i) in enumerate(zip(starts, slopes, strict=True)):
+        for j, (end, slope_j) in enumerate(zip(ends, slopes, strict=True)):
+            if i == j:
+                continue
+            # start_i + slope_i sdd <= end_j + slope_j sdd
+            beta, gamma = slope_i - slope_j, end - start
+            if beta > flat:
+                bound = gamma / beta
+                if bound < hi:
+                    hi = bound
+            elif beta < -flat:
+                bound = gamma / beta
+                if bound > lo:
+                    lo = bound
+            elif gamma < 0.0:
+                return math.inf, -math.inf
+    return lo, hi
+
+
 def reachable_set(
     M_x: FloatArray, m_s: FloatArray, lower: FloatArray, upper: FloatArray
 ) -> ReachableSet:

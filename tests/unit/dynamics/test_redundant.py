@@ -226,3 +226,30 @@ def test_a_pseudo_inertia_a_hair_outside_is_written_as_the_nearest_semidefinite_
     fixed = _semidefinite(bad)
     assert np.linalg.eigvalsh(pseudo(fixed))[0] >= -1e-12
     assert np.abs(fixed - bad).max() < 5e-4  # the nearest: a small change
+
+
+def test_interval_with_one_null_direction_is_the_zonotope_rows_interval(redundant_arms,
+                                                                      joint_paths):
+    """The float elimination of w (the controller's common step) against the facets."""
+    from pathtrack.control.projection import interval_with_null
+
+    dyn, path = redundant_arms[0][0], joint_paths[0]
+    rng = np.random.default_rng(7)
+    empty = 0
+    for i in range(0, path.num_nodes, 50):
+        ps = dyn.state(path.q[i], path.dq[i] * 3.0, float(path.s[i]))
+        MZ = ps.M @ ps.null_basis
+        G, lo, hi = zonotope_rows(ps.J_Minv, ps.tau_lower, ps.tau_upper, MZ)
+        for scale in (0.0, 30.0, 3000.0):
+            xdd = rng.normal(0.0, 1.0, ps.J.shape[0] - 1) * scale
+            rows = interval_from_torques((G[:, :-1] @ xdd).tolist(), G[:, -1].tolist(),
+                                         lo.tolist(), hi.tolist())
+            mine = interval_with_null((ps.M_x @ xdd).tolist(), ps.m_s.tolist(),
+                                      MZ[:, 0].tolist(), ps.tau_lower.tolist(),
+                                      ps.tau_upper.tolist())
+            if rows[0] > rows[1]:
+                empty += 1
+                assert mine[0] > mine[1] - 1e-9 * max(1.0, abs(mine[0]))
+            else:
+                assert mine == pytest.approx(rows, rel=1e-9, abs=1e-9)
+    assert empty > 0  # the large commands are out of reach
