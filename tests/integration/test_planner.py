@@ -148,7 +148,8 @@ def test_default_plan_keeps_every_joint_speed_within_the_urdf_limits():
     drives panda_joint1 at 8.9 rad/s (4.1 x its limit)."""
     default, ratio = _panda_pose_circle(PlannerSettings(grid_points=200))
     assert np.all(ratio <= 1 + 1e-9), ratio.max()
-    assert ratio.max() == pytest.approx(1.0, abs=1e-6)  # the limits bind
+    # the limits bind (nodes are held to the largest speed inside their segments, 1e-6 up)
+    assert ratio.max() == pytest.approx(1.0, abs=1e-5)
     free, free_ratio = _panda_pose_circle(PlannerSettings(grid_points=200, velocity_limits=False))
     assert free_ratio.max() > 3.0
     assert free.duration < 0.5 * default.duration

@@ -176,6 +176,53 @@ class JointPath:
     ddq: FloatArray
     null_rows: FloatArray | None = None
 
+    def monomials(self, robot: RobotModel | None = None) -> FloatArray:
+        """Return the quintic Hermite segments of :meth:`evaluate` in monomials.
+
+        ``C[i]``, shape ``(5, nv)``, gives the tangent offset from node ``i`` as
+        ``[tau, tau^2, ..., tau^5] C[i]`` for ``tau = (s - s_i) / h_i`` in [0, 1]
+        (``q(s) = integrate(q_i, offset)``; on a vector-space configuration simply
+        ``q_i + offset``).
+
+        Args:
+            robot: Needed when the configuration is not a vector space (``nq != nv``:
+                continuous joints), for the tangent step between nodes.
+
+        Returns:
+            ``C``, shape ``(N, 5, nv)``.
+
+        Raises:
+            ValueError: If ``nq != nv`` and no robot is given.
+        """
+        h = np.diff(self.s)[:, None]
+        q = self.q
+        if q.shape[1] == self.dq.shape[1]:
+            d1 = q[1:] - q[:-1]
+        elif robot is None:
+            raise ValueError("JointPath.monomials needs the robot when nq != nv "
+                             "(continuous joints)")
+        else:  # a Lie-group configuration: the tangent step between nodes
+            d1 = np.array([robot.difference(a, b) for a, b in zip(q[:-1], q[1:], strict=True)])
+        terms = np.stack([self.dq[:-1] * h, self.ddq[:-1] * h * h, d1, self.dq[1:] * h,
+                          self.ddq[1:] * h * h], axis=1)  # (N, 5, nv)
+        return np.einsum("bp,nbv->npv", _HERMITE_MONOMIALS, terms)
+
+    def max_speed_factor(self, robot: RobotModel | None = None, samples: int = 8) -> FloatArray:
+        """Return, per segment and joint, the largest ``|dq/ds|`` inside the segment.
+
+        Its quintic Hermite slope is sampled at ``samples`` interior points and both
+        ends (a quartic in ``tau``: the samples bound its maximum to ``O(1/samples^2)`` of
+        its variation, far below a limit's round-off at the planner's grids).
+
+        Returns:
+            Shape ``(N, nv)``.
+        """
+        C = self.monomials(robot)  # (N, 5, nv)
+        tau = np.linspace(0.0, 1.0, samples + 2)
+        dpowers = np.stack([np.ones_like(tau), 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
+        slopes = np.einsum("pt,npv->ntv", dpowers, C) / np.diff(self.s)[:, None, None]
+        return np.max(np.abs(slopes), axis=1)
+
     @property
     def null_constraint(self) -> tuple[FloatArray, FloatArray] | None:
         """``(C, q[0])``: the rows held along a redundant joint path, ``C (q - q[0]) = 0``
@@ -232,6 +279,17 @@ class JointPath:
         slope = (dh10 * v0 + dh20 * a0 + dh01 * d1 + dh11 * v1 + dh21 * a1) / h
         curv = (ddh10 * v0 + ddh20 * a0 + ddh01 * d1 + ddh11 * v1 + ddh21 * a1) / (h * h)
         return robot.integrate(self.q[i], offset), slope, curv
+
+
+#: The quintic Hermite basis h10, h20, h01, h11, h21 of :meth:`JointPath.evaluate` in
+#: the monomials tau^1 .. tau^5.
+_HERMITE_MONOMIALS = np.array([
+    [1.0, 0.0, -6.0, 8.0, -3.0],
+    [0.0, 0.5, -1.5, 1.5, -0.5],
+    [0.0, 0.0, 10.0, -15.0, 6.0],
+    [0.0, 0.0, -4.0, 7.0, -3.0],
+    [0.0, 0.0, 0.5, -1.0, 0.5],
+])
 
 
 def compute_joint_path(

@@ -303,12 +303,23 @@ class MinTimePlanner:
         return vmax
 
     def _velocity_curve(self, joint_path: JointPath) -> FloatArray | None:
-        """``x = sd^2`` at which the fastest joint reaches its speed limit, per node, (N+1,)."""
+        """``x = sd^2`` at which the fastest joint reaches its speed limit, per node, (N+1,).
+
+        Within a segment ``x`` is linear in ``s`` (constant ``sdd``), so it stays below
+        its larger end; ``|dq/ds|`` can bulge above both ends. Each node is therefore held
+        to the largest ``|dq/ds|`` inside its two segments, and the joint speeds keep
+        their limits between the nodes too (at the nodes alone they went 4e-5 over).
+        """
         vmax = self._vmax
         if vmax is None:
             return None
+        # sampled maxima, raised by 1e-6 for what falls between the samples (5.6e-8 measured)
+        bulge = joint_path.max_speed_factor(self.dynamics.robot) * (1.0 + 1e-6)  # (N, nv)
+        speed = np.abs(joint_path.dq)  # (N+1, nv)
+        speed[:-1] = np.maximum(speed[:-1], bulge)
+        speed[1:] = np.maximum(speed[1:], bulge)
         with np.errstate(divide="ignore"):
-            ratio = (vmax[None, :] / np.abs(joint_path.dq)) ** 2  # (N+1, nv)
+            ratio = (vmax[None, :] / speed) ** 2  # (N+1, nv)
         return np.min(ratio, axis=1)
 
 

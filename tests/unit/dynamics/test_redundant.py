@@ -253,3 +253,18 @@ def test_interval_with_one_null_direction_is_the_zonotope_rows_interval(redundan
             else:
                 assert mine == pytest.approx(rows, rel=1e-9, abs=1e-9)
     assert empty > 0  # the large commands are out of reach
+
+
+def test_the_largest_joint_speed_factor_inside_a_segment(joint_paths, redundant_arms):
+    """``max_speed_factor`` against a dense evaluation of the quintic slope: never below
+    it by more than round-off, and above both segment ends where the slope bulges."""
+    path, robot = joint_paths[0], redundant_arms[0][0].robot
+    factor = path.max_speed_factor(robot)
+    assert factor.shape == (path.num_nodes - 1, robot.nv)
+    for i in range(0, path.num_nodes - 1, 37):
+        s = np.linspace(path.s[i], path.s[i + 1], 41)
+        dense = np.max([np.abs(path.evaluate(si, robot)[1]) for si in s], axis=0)
+        assert np.all(dense <= factor[i] * (1 + 1e-7))
+        assert np.all(factor[i] <= dense * (1 + 1e-7))
+    ends = np.maximum(np.abs(path.dq[:-1]), np.abs(path.dq[1:]))
+    assert np.any(factor > ends * (1 + 1e-9))  # somewhere the slope bulges
