@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from pathtrack.exceptions import PathtrackError
+from pathtrack.exceptions import ConfigError, PathtrackError
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -260,10 +260,70 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.add_argument("--quiet", action="store_true", help="no progress lines")
         cmd.set_defaults(func=_cmd_demo if name == "demo" else _cmd_track)
 
+    sweep = sub.add_parser(
+        "sweep", help="run a sweep file (many closed-loop runs over axes) on Dask",
+        description="Run every run of a sweep file on an embedded Dask LocalCluster (one "
+                    "worker per core), on a running scheduler (--scheduler, or "
+                    "DASK_SCHEDULER_ADDRESS), or in this process (--workers 0). Each "
+                    "finished run is appended to OUT/results.csv; rerunning resumes.")
+    sweep.add_argument("file", help="sweep TOML file, or a shipped name (campaign_planar2); "
+                                    "or `report` to report on the folder OUT")
+    sweep.add_argument("target", nargs="?", help="with `report`: the sweep's output folder")
+    sweep.add_argument("--out", help="output folder (results.csv, sweep.json); with "
+                                     "`report`: where to write the figures (default OUT)")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="local worker processes (default: one per core; 0: in-process)")
+    sweep.add_argument("--scheduler", default=None,
+                       help="address of a running Dask scheduler, tcp://HOST:PORT")
+    sweep.add_argument("--max-runs", type=int, default=None, help="run only the first K runs")
+    sweep.add_argument("--save-runs", action="store_true", help="also save each run's NPZ")
+    sweep.add_argument("--quiet", action="store_true", help="no progress lines")
+    sweep.set_defaults(func=_cmd_sweep)
+
     from pathtrack._cli_play import add_play_parser
 
     add_play_parser(sub)
     return parser
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from pathtrack.sweep import (
+        load_sweep,
+        print_progress,
+        report_figures,
+        report_table,
+        run_sweep,
+    )
+
+    if args.file == "report":
+        if args.target is None:
+            raise ConfigError("usage: pathtrack sweep report OUT (the folder of a sweep)")
+        print(report_table(args.target))
+        figures = report_figures(args.target, args.out or args.target)
+        print(f"wrote {len(figures)} figures into {args.out or args.target}")
+        return 0
+    if args.target is not None:
+        raise ConfigError(f"unexpected argument {args.target!r}; the output folder goes "
+                          "after --out")
+    if args.out is None:
+        raise ConfigError("pathtrack sweep FILE needs --out DIR")
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
+    if args.max_runs is not None and args.max_runs < 1:
+        raise ConfigError(f"--max-runs must be >= 1, got {args.max_runs}")
+    spec = load_sweep(args.file)
+    try:
+        report = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                           max_runs=args.max_runs, save_runs=args.save_runs,
+                           progress=None if args.quiet else print_progress)
+    except KeyboardInterrupt:
+        print(f"pathtrack: interrupted; the finished runs are in {args.out}/results.csv "
+              "(rerun the same command to resume)", file=sys.stderr)
+        return 130
+    print(f"{spec.name}: {report.ran} runs in {report.wall_s:.1f} s "
+          f"({report.runs_per_s:.2f} runs/s), {report.skipped} already done, "
+          f"{report.failed} failed; results in {report.out / 'results.csv'}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
