@@ -233,7 +233,8 @@ def _axis(key: str, value: Any, seed: int, position: int) -> Axis:
 # ------------------------------------------------------------------ one run
 #: Columns of ``results.csv`` before the axes and the run summary's fields.
 HEAD_COLUMNS = ("index", "draw", "seed", "controller", "status", "end_reason",
-                "torque_violations", "error_after_0.1s_mm", "run_time_s", "error_type", "error")
+                "torque_violations", "error_after_0.1s_mm", "plan_duration_s", "run_time_s",
+                "error_type", "error")
 
 #: The transient after which ``error_after_0.1s_mm`` is taken (an initial offset is
 #: imposed, not tracked), as in the paper's Section V [s].
@@ -265,6 +266,7 @@ def run_point(point: RunPoint, base: Mapping[str, Any], base_dir: str,
         experiment, dynamics, plan = _planned(tables)
         spec = runs.specs_from_tables(tables, experiment.robot.nv, robot=experiment.robot)[0]
         row["controller"] = spec.controller.value
+        row["plan_duration_s"] = plan.duration
         result = runs.run(spec, dynamics, plan)
         summary = result.summary
         from pathtrack.metrics import max_path_error_after

@@ -195,3 +195,66 @@ def test_the_command_runs_a_sweep_file_and_reports_it(tmp_path, capsys):
     assert "needs --out" in capsys.readouterr().err
     assert main(["sweep", "report", str(tmp_path / "nothing")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_axes_of_every_kind_reach_the_run(tmp_path):
+    """Gains, a robust plan's uncertainty set, the QP solver, the initial state, noise,
+    per-link errors and another experiment file, each as an axis; every run finishes."""
+    spec = sweep_from_dict({
+        "name": "kinds", "experiment": "paper", "seed": 5, "draws": 1,
+        "axes": {
+            "experiment": ["paper"],
+            "planner.grid_points": [200],
+            "controller.kp": [1e4, 4e4],
+            "controller.solver": ["osqp"],
+            "planner.uncertainty": [{"mass_scale": [0.9, 1.2]}],
+            "initial.x_offset": {"distribution": "normal", "mean": 0.0, "std": 0.005},
+            "initial.sd": [0.5],
+            "plant.torque_noise_std": [[0.02, 0.01]],
+            "plant.link_errors_mass": [0.2],
+        },
+    })
+    report = run_sweep(spec, tmp_path, workers=0, save_runs=True)
+    assert (report.ran, report.failed) == (2, 0)
+    rows = _rows(tmp_path)
+    assert [rows[i]["axis:controller.kp"] for i in ("0", "1")] == ["10000.0", "40000.0"]
+    assert rows["0"]["axis:planner.uncertainty"] == rows["1"]["axis:planner.uncertainty"]
+    for row in rows.values():
+        assert row["status"] == "ok" and row["end_reason"] == "arrived", row["error"]
+        assert float(row["error_after_0.1s_mm"]) < 1.0
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["run_0.npz", "run_1.npz"]
+    # the robust plan (masses x 0.9 to x 1.2) is slower than the nominal 0.7588 s: the
+    # set reached the planner
+    assert all(float(row["plan_duration_s"]) > 0.78 for row in rows.values())
+
+
+def test_ctrl_c_leaves_a_valid_results_file_and_the_rerun_completes(tmp_path):
+    import signal
+
+    sweep_file = tmp_path / "long.toml"
+    sweep_file.write_text("\n".join([
+        'name = "long"', 'experiment = "paper"', "seed = 1", "draws = 30", "[axes]",
+        '"planner.grid_points" = [200]',
+        '"plant.mass_scale" = { distribution = "uniform", low = 0.9, high = 1.1 }']))
+    out = tmp_path / "out"
+    command = [str(Path(sys.executable).with_name("pathtrack")), "sweep", str(sweep_file),
+               "--out", str(out), "--workers", "0", "--quiet"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if (out / "results.csv").is_file() and len(_rows(out)) >= 3:
+            break
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert "rerun the same command to resume" in err
+    partial = _rows(out)
+    assert 3 <= len(partial) < 30
+    finished = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert finished.returncode == 0, finished.stderr
+    assert f"{len(partial)} already done" in finished.stdout
+    rows = _rows(out)
+    assert sorted(int(i) for i in rows) == list(range(30))
+    assert all(rows[i] == partial[i] for i in partial)  # nothing lost or changed
