@@ -288,8 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from pathtrack.sweep import (
+        TerminalProgress,
         load_sweep,
-        print_progress,
         report_figures,
         report_table,
         run_sweep,
@@ -312,14 +312,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.max_runs is not None and args.max_runs < 1:
         raise ConfigError(f"--max-runs must be >= 1, got {args.max_runs}")
     spec = load_sweep(args.file)
+    progress = None if args.quiet else TerminalProgress()
     try:
         report = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
                            max_runs=args.max_runs, save_runs=args.save_runs,
-                           progress=None if args.quiet else print_progress)
+                           progress=progress)
     except KeyboardInterrupt:
         print(f"pathtrack: interrupted; the finished runs are in {args.out}/results.csv "
               "(rerun the same command to resume)", file=sys.stderr)
         return 130
+    finally:
+        if progress is not None:
+            progress.close()
     print(f"{spec.name}: {report.ran} runs in {report.wall_s:.1f} s "
           f"({report.runs_per_s:.2f} runs/s), {report.skipped} already done, "
           f"{report.failed} failed; results in {report.out / 'results.csv'}")

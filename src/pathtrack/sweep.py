@@ -3,7 +3,8 @@
 A sweep file names a base experiment and its axes::
 
     name = "mass_and_controller"
-    experiment = "paper"            # a shipped experiment, or a file (relative to this one)
+    experiment = "paper"            # a shipped experiment, a file (relative to this one),
+                                    # or the experiment's tables inline: [experiment.robot] ...
     seed = 7
     draws = 50                      # joint random draws (default 1)
 
@@ -113,7 +114,7 @@ class SweepSpec:
 
     Attributes:
         name: The sweep's name.
-        experiment: The base experiment (a shipped name or a path).
+        experiment: The base experiment: a shipped name or a path, or its tables.
         seed: The sweep's seed.
         draws: Number of joint random draws.
         axes: The axes, in the file's order.
@@ -122,7 +123,7 @@ class SweepSpec:
     """
 
     name: str
-    experiment: str
+    experiment: str | Mapping[str, Any]
     seed: int
     draws: int
     axes: tuple[Axis, ...]
@@ -176,9 +177,10 @@ def sweep_from_dict(table: Mapping[str, Any], *, name: str = "sweep",
     unknown = set(table) - _TOP_KEYS
     if unknown:
         raise ConfigError(f"sweep: unknown keys {sorted(unknown)}; accepted: {sorted(_TOP_KEYS)}")
-    if "experiment" not in table or not isinstance(table["experiment"], str):
+    if "experiment" not in table or not isinstance(table["experiment"], str | Mapping):
         raise ConfigError("sweep: 'experiment' must name the base experiment (a shipped "
-                          "name such as \"paper\", or a TOML file)")
+                          "name such as \"paper\", or a TOML file), or hold its tables "
+                          "([experiment.robot], [experiment.path], ...)")
     seed, draws = table.get("seed", 0), table.get("draws", 1)
     for key, value in (("seed", seed), ("draws", draws)):
         if not isinstance(value, int) or isinstance(value, bool) or value < (key == "draws"):
@@ -476,10 +478,15 @@ def run_sweep(
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file; give a folder")
     out.mkdir(parents=True, exist_ok=True)
-    source = Path(spec.experiment)
-    if not source.is_absolute() and (spec.base_dir / source).is_file():
-        source = spec.base_dir / source
-    base = dict(load_experiment(source).tables)
+    if isinstance(spec.experiment, Mapping):  # the tables inline: checked here, once
+        from pathtrack.experiment import experiment_from_dict
+
+        base = dict(experiment_from_dict(spec.experiment, name=spec.name).tables)
+    else:
+        source = Path(spec.experiment)
+        if not source.is_absolute() and (spec.base_dir / source).is_file():
+            source = spec.base_dir / source
+        base = dict(load_experiment(source).tables)
     points = spec.points()
     if max_runs is not None:
         points = points[:max_runs]
@@ -509,7 +516,8 @@ def run_sweep(
                              skipped=len(points) - len(todo), failed=failed, wall_s=wall,
                              out=out)
         (out / "sweep.json").write_text(json.dumps({
-            "name": spec.name, "experiment": spec.experiment, "seed": spec.seed,
+            "name": spec.name, "experiment": spec.experiment if isinstance(
+                spec.experiment, str) else "inline", "seed": spec.seed,
             "pathtrack_version": __version__, "runs": report.total, "ran": report.ran,
             "skipped": report.skipped, "failed": report.failed, "wall_s": wall,
             "runs_per_s": report.runs_per_s, "workers": workers,
@@ -558,14 +566,28 @@ def _execute(points: Sequence[RunPoint], base: Mapping[str, Any], base_dir: str,
             cluster.close()
 
 
-def print_progress(done: int, total: int, failed: int, elapsed: float, ran: int) -> None:
-    """A progress line on stderr: done/total, runs/s, ETA and failures."""
-    rate = ran / elapsed if elapsed > 0 else 0.0
-    eta = (total - done) / rate if rate > 0 else math.inf
-    end = "\n" if done == total or not sys.stderr.isatty() else "\r"
-    sys.stderr.write(f"[{done}/{total}] {rate:.2f} runs/s, ETA {eta:.0f} s, "
-                     f"{failed} failed{end}")
-    sys.stderr.flush()
+class TerminalProgress:
+    """A tqdm bar on stderr: done/total, runs/s, ETA, and the failures so far.
+
+    Call it as ``progress(done, total, failed, elapsed_s, ran)``; :meth:`close` at the end.
+    """
+
+    def __init__(self) -> None:
+        self._bar = None
+
+    def __call__(self, done: int, total: int, failed: int, elapsed: float, ran: int) -> None:
+        from tqdm import tqdm
+
+        if self._bar is None:
+            self._bar = tqdm(total=total, initial=done - 1, unit="run", file=sys.stderr,
+                             dynamic_ncols=True, mininterval=0.5)
+        self._bar.set_postfix(failed=failed, refresh=False)
+        self._bar.update(1)
+
+    def close(self) -> None:
+        """Finish the bar's line."""
+        if self._bar is not None:
+            self._bar.close()
 
 
 # ------------------------------------------------------------------ report

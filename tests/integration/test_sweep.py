@@ -147,6 +147,19 @@ def test_a_run_that_raises_is_a_row_with_its_error(tmp_path):
     assert "no_such_controller" in rows["1"]["error"]
 
 
+def test_the_base_experiment_may_be_inline(tmp_path, in_process):
+    """The paper's tables inline in the sweep file give the same rows as naming it."""
+    from pathtrack.experiment import load_experiment
+
+    tables = dict(load_experiment("paper").tables)
+    spec = sweep_from_dict({**SMALL, "experiment": tables})
+    run_sweep(spec, tmp_path, workers=0)
+    assert _rows(tmp_path) == in_process
+    with pytest.raises(ConfigError, match=r"\[robot\]|robot"):
+        run_sweep(sweep_from_dict({**SMALL, "experiment": {"path": tables["path"]}}),
+                  tmp_path / "bad", workers=0)
+
+
 def test_bad_sweep_files_are_clear_errors(tmp_path):
     with pytest.raises(ConfigError, match=r"neither a file nor a shipped sweep"):
         load_sweep("no_such_sweep")
@@ -179,7 +192,8 @@ def test_the_command_runs_a_sweep_file_and_reports_it(tmp_path, capsys):
                  "--max-runs", "3"]) == 0
     printed = capsys.readouterr()
     assert "cli: 3 runs" in printed.out and "0 failed" in printed.out
-    assert "[3/3]" in printed.err and "runs/s" in printed.err  # progress, ETA, failures
+    # progress (tqdm): done/total, runs/s, ETA, failures
+    assert "3/3" in printed.err and "run/s" in printed.err and "failed=0" in printed.err
     assert len(_rows(out)) == 3
     assert main(["sweep", "report", str(out), "--out", str(tmp_path / "figs")]) == 0
     table = capsys.readouterr().out
