@@ -194,14 +194,19 @@ def export_runs_html(
 
 
 def _page_name(result: Any) -> str:
+    """A page's file name from its run's case and controller, sanitised (a ``case`` of
+    ``../../x`` or ``/etc/x`` stays a plain name inside the output folder)."""
+    from pathtrack._files import safe_name
+
     spec = getattr(result, "spec", None)
     if spec is not None:
         from pathtrack.runs import format_gain
 
         kp = format_gain(spec.gains.kp, file_safe=True)
-        return f"{spec.case}_{spec.controller.value}_kp{kp}.html"
+        return safe_name(f"{spec.case}_{spec.controller.value}_kp{kp}") + ".html"
     metadata = getattr(result, "metadata", {})
-    return f"{metadata.get('case', 'run')}_{metadata.get('controller', 'controller')}.html"
+    return safe_name(f"{metadata.get('case', 'run')}_"
+                     f"{metadata.get('controller', 'controller')}") + ".html"
 
 
 # --------------------------------------------------------------------- command

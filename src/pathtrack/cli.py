@@ -44,12 +44,14 @@ def _plan(experiment: Any, grid_points: int | None = None) -> tuple[Any, Any]:
 
 
 def _write_json(path: str | Path, payload: dict[str, Any]) -> None:
-    """Write JSON atomically (a temporary file renamed), so nothing saved is half-written."""
+    """Write JSON atomically (a unique temporary file renamed), so nothing saved is
+    half-written and concurrent writers leave one whole file."""
+    from pathtrack._files import write_text
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_clean(payload), indent=2) + "\n")
-    tmp.replace(path)
+    if not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    write_text(path, json.dumps(_clean(payload), indent=2) + "\n")
 
 
 def _clean(value: Any) -> Any:
@@ -88,8 +90,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         _write_json(args.json, payload)
         print(f"wrote {args.json}")
     if args.save:
-        plan.profile.save(args.save)
-        print(f"wrote {args.save}")
+        written = plan.profile.save(args.save)  # .npz is appended if the name lacks it
+        print(f"wrote {written}")
     if args.plots:
         from pathtrack.figures import plan_figures
 
@@ -168,14 +170,17 @@ def _report(results: Sequence[Any], dynamics: Any, plan: Any, args: argparse.Nam
                                 "runs": runs_out})
         print(f"wrote {args.json}")
     if args.save_runs:
+        from pathtrack._files import inside, safe_name
         from pathtrack.runs import format_gain
 
         out = Path(args.save_runs)
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"--save-runs {out} is a file; give a folder")
         out.mkdir(parents=True, exist_ok=True)
         for result in results:
             kp = format_gain(result.spec.gains.kp, file_safe=True)
-            path = out / f"{result.spec.case}_{result.spec.controller.value}_kp{kp}.npz"
-            result.rollout.save(path)
+            name = safe_name(f"{result.spec.case}_{result.spec.controller.value}_kp{kp}")
+            result.rollout.save(inside(out, f"{name}.npz"))
         plan.profile.save(out / "plan_profile.npz")
         print(f"wrote {len(results)} runs to {out}")
     if args.html:
@@ -225,6 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="pathtrack",
         description="Minimum-time planning and torque-saturation-aware path tracking.",
     )
+    from pathtrack import __version__
+
+    parser.add_argument("--version", action="version", version=f"pathtrack {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     info = sub.add_parser("info", help="load a robot (name or URDF path) and print its summary")
@@ -339,6 +347,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PathtrackError as exc:
         print(f"pathtrack: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("pathtrack: interrupted", file=sys.stderr)
+        return 130
+    except Exception:  # a bug in pathtrack, not an input error: show it, ask for a report
+        import traceback
+
+        traceback.print_exc()
+        print("pathtrack: internal error (the traceback above is a bug in pathtrack, not in "
+              "your input): please report it with the command you ran", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

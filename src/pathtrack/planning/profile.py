@@ -19,6 +19,7 @@ import json
 import os
 import types
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -257,26 +258,36 @@ class PathProfile:
         return ProfileSamples(t, self.s[i] + sigma, sd, u.copy())
 
     # ------------------------------------------------------------------ files
-    def save(self, path: str | os.PathLike[str]) -> None:
+    def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the profile to an ``.npz`` file (exact round trip with :meth:`load`).
 
         Args:
-            path: Target file; numpy appends ``.npz`` if the name lacks it.
+            path: Target file; ``.npz`` is appended if the name lacks it (as numpy does).
+
+        Returns:
+            The file written.
 
         Raises:
             TypeError: If the metadata is not JSON-serialisable.
+            ConfigError: If the folder is missing or the write fails.
         """
         try:
             meta = json.dumps(dict(self.metadata), allow_nan=True)
         except TypeError as exc:
             raise TypeError(f"PathProfile.metadata must be JSON-serialisable: {exc}") from exc
-        np.savez(
-            path,
+        from pathtrack._files import write_npz
+
+        target = Path(path)
+        if target.suffix != ".npz":  # numpy's rule, kept: the name gets .npz
+            target = target.with_name(target.name + ".npz")
+        write_npz(
+            target,
             format=np.array(_FORMAT),
             version=np.array(_VERSION),
             metadata=np.array(meta),
             **{name: getattr(self, name) for name in _ARRAYS},
         )
+        return target
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PathProfile:

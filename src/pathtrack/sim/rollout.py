@@ -162,7 +162,11 @@ class Rollout:
         """Write the rollout to an NPZ file at exactly ``path`` (no suffix is added).
 
         Args:
-            path: Destination file; overwritten if it exists.
+            path: Destination file; overwritten if it exists (whole: through a temporary
+                file in the same folder).
+
+        Raises:
+            ConfigError: If the folder is missing, ``path`` is a folder, or the write fails.
         """
         names = list(self.diagnostics)
         values = (
@@ -171,17 +175,19 @@ class Rollout:
             else np.zeros((len(self), 0))
         )
         arrays = {name: getattr(self, name) for name in _ARRAYS}
-        with open(path, "wb") as stream:
-            np.savez(
-                stream,
-                format=np.array(ROLLOUT_FORMAT),
-                format_version=np.array(ROLLOUT_FORMAT_VERSION),
-                finished=np.array(self.finished),
-                metadata=np.array(json.dumps(dict(self.metadata))),
-                diagnostic_names=np.array(names, dtype=str),
-                diagnostic_values=values,
-                **arrays,
-            )
+        from pathtrack._files import write_npz
+
+        # whole or not at all: a temporary file in the same folder, renamed over path
+        write_npz(
+            path,
+            format=np.array(ROLLOUT_FORMAT),
+            format_version=np.array(ROLLOUT_FORMAT_VERSION),
+            finished=np.array(self.finished),
+            metadata=np.array(json.dumps(dict(self.metadata))),
+            diagnostic_names=np.array(names, dtype=str),
+            diagnostic_values=values,
+            **arrays,
+        )
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Rollout:

@@ -374,12 +374,12 @@ class Viewer:
         elif kwargs:
             raise PlaybackError(f"export_html got {sorted(kwargs)} but no rollout to animate")
         html = self.vis.static_html()
+        from pathtrack._files import write_text
+
         out = Path(path)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(html, encoding="utf-8")
-        tmp.replace(out)
-        return out
+        if not out.parent.exists():
+            out.parent.mkdir(parents=True, exist_ok=True)
+        return write_text(out, html)
 
     # --------------------------------------------------------------- internals
     def _check_open(self) -> None:

@@ -1,0 +1,120 @@
+"""Bad inputs and hostile names at the outputs: files stay inside their folder, are
+written whole, and every failure is one clear line (issue 12's catalogue, first part)."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+from pathlib import Path
+
+import pytest
+
+from pathtrack._files import inside, safe_name, write_text
+from pathtrack.cli import main
+from pathtrack.exceptions import ConfigError
+from tests._experiments import PAPER_TOML
+
+FAST = PAPER_TOML.replace("grid_points = 1000", "grid_points = 150")
+
+
+def _experiment(tmp_path: Path, case: str) -> Path:
+    text = FAST + f'\n[run]\ncase = {json.dumps(case)}\nt_max = 0.2\n'
+    path = tmp_path / "hostile.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("case", ["../../escape", "/tmp/absolute_escape", "..", "a/b\\\\c",
+                                  ".hidden", "", "x" * 10 + "/../../y"])
+def test_hostile_case_names_never_write_outside_the_output_folder(tmp_path, case, capsys):
+    experiment = _experiment(tmp_path, case)
+    out = tmp_path / "deep" / "out"
+    before = {p for p in tmp_path.rglob("*")} | set(Path("/tmp").glob("absolute_escape*"))
+    assert main(["track", str(experiment), "--save-runs", str(out), "--quiet"]) == 0
+    written = {p for p in tmp_path.rglob("*")} - before
+    assert written and all(out in p.parents or p == out or out.parent == p for p in written)
+    assert not list(Path("/tmp").glob("absolute_escape*"))
+    assert all(p.parent == out for p in out.iterdir())
+    assert all(not p.name.startswith(".") for p in out.iterdir())  # no temporary left
+
+
+def test_safe_names_and_the_folder_check():
+    assert safe_name("../../escape") == "escape"
+    assert safe_name("/etc/passwd") == "etc_passwd"
+    assert safe_name("..") == "run" and safe_name("") == "run"
+    assert safe_name("friction_proposed_kp1e+04") == "friction_proposed_kp1e+04"
+    with pytest.raises(ConfigError, match=r"would leave the folder"):
+        inside("/tmp/out", "../x.npz")
+
+
+def test_outputs_onto_a_folder_or_into_a_missing_or_read_only_one_are_clear_errors(
+        tmp_path, capsys):
+    experiment = tmp_path / "paper.toml"
+    experiment.write_text(FAST)
+    (tmp_path / "taken").mkdir()
+    assert main(["plan", str(experiment), "--json", str(tmp_path / "taken")]) == 2
+    err = capsys.readouterr().err
+    assert "it is a folder" in err and "Traceback" not in err
+    assert not [p for p in tmp_path.rglob("*.tmp")]
+    assert main(["plan", str(experiment), "--save", str(tmp_path / "nowhere" / "p")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    if os.geteuid() != 0:  # root writes anywhere
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o500)
+        assert main(["plan", str(experiment), "--json", str(locked / "p.json")]) == 2
+        assert "cannot write" in capsys.readouterr().err
+    assert main(["plan", str(experiment), "--save", str(tmp_path / "myplan")]) == 0
+    assert f"wrote {tmp_path / 'myplan.npz'}" in capsys.readouterr().out  # the real name
+    assert (tmp_path / "myplan.npz").is_file()
+
+
+def _writer(args: tuple[str, int]) -> None:
+    path, k = args
+    for i in range(50):
+        write_text(path, json.dumps({"writer": k, "i": i, "pad": "x" * 20000}))
+
+
+def test_concurrent_writers_of_one_output_leave_one_whole_file(tmp_path):
+    target = str(tmp_path / "out.json")
+    with multiprocessing.get_context("spawn").Pool(3) as pool:
+        pool.map(_writer, [(target, k) for k in range(3)])
+    data = json.loads(Path(target).read_text())
+    assert data["i"] == 49 and len(data["pad"]) == 20000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]  # no temporaries
+
+
+def test_version_and_interrupt_exit_codes(capsys, monkeypatch):
+    from pathtrack import __version__
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"pathtrack {__version__}"
+    import pathtrack.cli as cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_cmd_info", interrupted)
+    assert main(["info"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "pathtrack: interrupted"
+
+    def bug(args):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(cli, "_cmd_info", bug)
+    assert main(["info"]) == 1
+    err = capsys.readouterr().err
+    assert "ZeroDivisionError: a bug" in err and "please report it" in err
+
+
+def test_a_hostile_case_name_stays_inside_the_html_folder(tmp_path, capsys):
+    experiment = _experiment(tmp_path, "../../escape")
+    out = tmp_path / "pages"
+    assert main(["track", str(experiment), "--html", str(out), "--quiet"]) == 0
+    pages = sorted(p.name for p in out.iterdir())
+    assert pages and all(name.endswith(".html") and "/" not in name for name in pages)
+    assert not list(tmp_path.parent.glob("escape*")) and not list(tmp_path.glob("escape*"))
