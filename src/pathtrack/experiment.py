@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import math
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -33,6 +34,19 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 EXPERIMENTS_DIR = Path(__file__).parent / "experiments"
+
+
+#: Largest grid a plan may have: 2e5 segments take minutes of inverse kinematics; more
+#: is a typo (1e8 ran out of memory).
+MAX_GRID_POINTS = 200_000
+
+
+def check_grid_points(value: object, where: str) -> None:
+    """Raise a ConfigError unless ``value`` is an integer in [2, MAX_GRID_POINTS]."""
+    if not (isinstance(value, int) and not isinstance(value, bool)
+            and 2 <= value <= MAX_GRID_POINTS):
+        raise ConfigError(f"{where}: expected an integer from 2 to {MAX_GRID_POINTS}, "
+                          f"got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,8 +73,12 @@ class PlannerSettings:
     uncertainty: UncertaintySet | None = None
 
     def __post_init__(self) -> None:
-        if self.grid_points < 2:
-            raise ConfigError(f"planner.grid_points must be >= 2, got {self.grid_points}")
+        check_grid_points(self.grid_points, "planner.grid_points")
+        for name in ("sd_start", "sd_end", "torque_scale"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and not isinstance(value, bool)
+                    and math.isfinite(value)):
+                raise ConfigError(f"planner.{name}: expected a finite number, got {value!r}")
         if not 0 < self.torque_scale <= 1:
             raise ConfigError(f"planner.torque_scale must be in (0, 1], got {self.torque_scale}")
         if self.sd_start < 0 or self.sd_end < 0:
@@ -81,7 +99,10 @@ class PlannerSettings:
         Args:
             grid_points: Override of ``grid_points`` (e.g. from the command line).
         """
-        return MinTimePlannerSettings(grid_points=grid_points or self.grid_points,
+        if grid_points is not None:
+            check_grid_points(grid_points, "--grid-points")
+        return MinTimePlannerSettings(grid_points=grid_points if grid_points is not None
+                                      else self.grid_points,
                                       torque_scale=self.torque_scale,
                                       velocity_limits=self.velocity_limits,
                                       uncertainty=self.uncertainty)
@@ -168,7 +189,15 @@ def experiment_from_dict(
     start = _table(tables, "start")
     _check_keys(start, "start", {"q"})
     if "q" in start:
-        q_start = robot.check_configuration(start["q"])
+        q = start["q"]
+        if not (isinstance(q, list) and all(isinstance(v, int | float)
+                                            and not isinstance(v, bool) for v in q)):
+            raise ConfigError(f"start.q: expected a list of {robot.nq} numbers (the "
+                              f"configuration), got {q!r}")
+        try:
+            q_start = robot.check_configuration(q)
+        except PathtrackError as exc:
+            raise ConfigError(f"start.q: {exc}") from exc
     else:
         q_start = robot.neutral()
     planner_table = _table(tables, "planner")
@@ -235,6 +264,10 @@ def _constructor(cls: type) -> Callable[[dict[str, Any]], PathCoordinates]:
                 f"[path] of type {cls.__name__}: unknown keys {sorted(unknown)}; "
                 f"accepted: {sorted(accepted)}"
             )
+        for key, value in table.items():
+            if isinstance(value, str):  # no path argument is text: "0.1" is a typo, not 0.1
+                raise ConfigError(f"path.{key}: expected a number, a list of numbers or "
+                                  f"true/false, got the string {value!r}")
         kwargs = {k: _tuple_if_pair(k, v) for k, v in table.items()}
         try:
             return cls(**kwargs)

@@ -419,6 +419,10 @@ _PLANT_KEYS = {"friction", "friction_coulomb", "friction_viscous", "paper_fricti
                "link_errors_seed", "link_errors_mass", "link_errors_com", "link_errors_inertia",
                "torque_noise_std", "substeps"}
 _INITIAL_KEYS = {"x_offset", "sd"}
+
+#: Longest control period an experiment file may ask for, in [s]: beyond it the torque
+#: held over a period is no longer a control (10 s was accepted, and crashed).
+MAX_DT = 0.1
 _RUN_KEYS = {"dt", "t_max", "seed", "case"}
 
 
@@ -669,6 +673,15 @@ def specs_from_tables(
         ki=controller.gain("ki", defaults.ki),
         ks=controller.number("ks", defaults.ks),
     )
+    for name in ("kp", "kv", "ki", "ks"):
+        value = np.atleast_2d(np.asarray(getattr(gains, name), dtype=float))
+        # a negative gain drives the arm away (kp = -1e4 ended 897 mm off the path)
+        symmetric = 0.5 * (value + value.T) if value.shape[0] == value.shape[1] else value
+        lowest = (float(np.min(np.linalg.eigvalsh(symmetric))) if value.shape[0] > 1
+                  else float(np.min(value)))
+        if lowest < 0 or not np.all(np.isfinite(value)):
+            raise ConfigError(f"[controller] {name} must be >= 0 (a matrix: positive "
+                              f"semi-definite), got {controller.values[name]!r}")
     correction = (_correction_settings(controller.values["correction"])
                   if "correction" in controller else CorrectionSettings())
     plant_settings = _plant_settings(plant, nv, robot)
@@ -677,9 +690,11 @@ def specs_from_tables(
         sd=initial.number("sd", 0.0),
     )
     dt = run_table.number("dt", 1e-3)
-    if dt <= 0:
-        raise run_table.fail("dt", "a control period > 0 s")
+    if not 0 < dt <= MAX_DT:
+        raise run_table.fail("dt", f"a control period in (0, {MAX_DT:g}] s")
     t_max = run_table.number("t_max", 0.0) if "t_max" in run_table else None
+    if t_max is not None and not t_max > 0:
+        raise run_table.fail("t_max", "a time limit > 0 s")
     return [
         RunSpec(
             case=run_table.string("case", "experiment"),

@@ -58,7 +58,7 @@ def test_bad_experiment_file_is_a_clear_error_not_a_traceback(tmp_path, capsys):
     bad.write_text("[robot]\nname = 'planar2'\n[path]\ntype = 'polar'\ncenter = [0.4, 0]\n"
                    "radius = 0.1\n[planner]\ngrid_points = 1\n")
     assert main(["plan", str(bad)]) == 2
-    assert "planner.grid_points must be >= 2" in capsys.readouterr().err
+    assert "planner.grid_points: expected an integer from 2 to" in capsys.readouterr().err
 
 
 def test_unknown_robot_is_reported(capsys):

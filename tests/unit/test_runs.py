@@ -267,7 +267,7 @@ def test_matrix_gains_parse():
     ({"controller": {"kind": "pid"}}, r"'pid' is not a valid ControllerKind"),
     ({"initial": {"x_offset": 0.015}}, r"\[initial\] x_offset must be a list of finite"),
     ({"initial": {"sd": "0"}}, r"\[initial\] sd must be a finite number"),
-    ({"run": {"dt": 0.0}}, r"\[run\] dt must be a control period > 0"),
+    ({"run": {"dt": 0.0}}, r"\[run\] dt must be a control period in \(0, 0.1\] s"),
     ({"run": {"seed": 0.5}}, r"\[run\] seed must be an integer"),
     ({"run": {"t_max": "long"}}, r"\[run\] t_max must be a finite number"),
     ({"run": {"case": 1}}, r"\[run\] case must be a string"),

@@ -45,7 +45,8 @@ DEFAULT_SMOOTHING = 1e-2
 """Default velocity scale ``eps`` of the smooth sign ``tanh(v / eps)``, in [rad/s]."""
 
 
-def _nonnegative_vector(value: npt.ArrayLike, name: str) -> FloatArray:
+def _nonnegative_vector(value: npt.ArrayLike, name: str, why: str = "friction opposes motion"
+                        ) -> FloatArray:
     array = np.array(value, dtype=float)
     if array.ndim != 1:
         raise ShapeError(f"{name} must have shape (nv,), got shape {array.shape}")
@@ -53,7 +54,7 @@ def _nonnegative_vector(value: npt.ArrayLike, name: str) -> FloatArray:
         raise ShapeError(f"{name} must be finite, got {array.tolist()}")
     if np.any(array < 0):
         raise ModelError(
-            f"{name} must be non-negative (friction opposes motion), got {array.tolist()}"
+            f"{name} must be non-negative ({why}), got {array.tolist()}"
         )
     return frozen(array)
 
@@ -212,7 +213,8 @@ class TorqueNoise:
     std: FloatArray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "std", _nonnegative_vector(self.std, "torque noise std"))
+        object.__setattr__(self, "std", _nonnegative_vector(
+            self.std, "torque noise std", "a standard deviation is >= 0"))
 
     @property
     def nv(self) -> int:
