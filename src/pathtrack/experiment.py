@@ -180,7 +180,7 @@ def experiment_from_dict(
                                        "friction", "locked_joints", "keep_default_locks",
                                        "package_dirs"})
     try:
-        robot = _build_robot(robot_table)
+        robot = _build_robot(robot_table, None if source is None else Path(source).parent)
         coords = build_path(_table(tables, "path", required=True))
     except PathtrackError as exc:
         if isinstance(exc, ConfigError):
@@ -221,10 +221,17 @@ def experiment_from_dict(
     )
 
 
-def _build_robot(table: Mapping[str, Any]) -> RobotModel:
+def _build_robot(table: Mapping[str, Any], folder: Path | None = None) -> RobotModel:
+    """The robot of a ``[robot]`` table; a relative ``urdf`` (and ``package_dirs``) is
+    resolved against ``folder``, the experiment file's, when it exists there."""
     if ("name" in table) == ("urdf" in table):
         raise ConfigError("[robot] needs exactly one of 'name' (a robot name) or 'urdf' (a path)")
     source = table.get("name") or table["urdf"]
+    if not isinstance(source, str):
+        raise ConfigError(f"[robot] {'name' if 'name' in table else 'urdf'} must be a string, "
+                          f"got {source!r}")
+    if "urdf" in table and folder is not None and not Path(source).is_absolute():
+        source = str(folder / source)  # beside the experiment file, not the current folder
     limits = table.get("torque_limits")
     keep_default_locks = table.get("keep_default_locks", True)
     if not isinstance(keep_default_locks, bool):

@@ -78,3 +78,36 @@ def test_bad_grid_points_on_the_command_line(tmp_path, capsys, value):
     assert main(["plan", str(path), "--grid-points", value]) == 2
     assert f"--grid-points: expected an integer from 2 to 200000, got {value}" in \
         capsys.readouterr().err
+
+
+def _planar2_urdf() -> str:
+    from pathtrack.robot.loading import shipped_robots_dir
+
+    return (shipped_robots_dir() / "planar2.urdf").read_text()
+
+
+@pytest.mark.parametrize("bad", ["nan", "heavy", "inf"])
+def test_a_urdf_with_a_non_numeric_mass_is_refused_naming_the_link(tmp_path, capsys, bad):
+    text = _planar2_urdf()
+    first = text.index('<mass value="') + len('<mass value="')
+    end = text.index('"', first)
+    (tmp_path / "arm.urdf").write_text(text[:first] + bad + text[end:])
+    experiment = tmp_path / "arm.toml"
+    experiment.write_text(PAPER_TOML.replace('name = "planar2"', 'urdf = "arm.urdf"\n'
+                                             'tool_frame = "tool"'))
+    assert main(["plan", str(experiment)]) == 2  # the urdf beside the TOML is found
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "not a finite number" in err and "link" in err
+    assert "near line" in err
+
+
+def test_a_relative_urdf_is_resolved_beside_the_experiment_file(tmp_path, capsys,
+                                                                 monkeypatch):
+    (tmp_path / "arms").mkdir()
+    (tmp_path / "arms" / "arm.urdf").write_text(_planar2_urdf())
+    experiment = tmp_path / "arms" / "arm.toml"
+    experiment.write_text(PAPER_TOML.replace('name = "planar2"', 'urdf = "arm.urdf"\n'
+                                             'tool_frame = "tool"') + FAST)
+    monkeypatch.chdir(tmp_path)  # not the experiment's folder
+    assert main(["plan", str(experiment)]) == 0
+    assert "minimum time" in capsys.readouterr().out

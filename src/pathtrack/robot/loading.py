@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import importlib.resources
+import math
 import os
 import sys
 import sysconfig
@@ -177,6 +178,46 @@ def load_robot(
     )
 
 
+def _check_inertial_values(path: Path, root: ET.Element) -> None:
+    """Raise a ModelError naming the link, the file and the line of the first inertial
+    value that is not a finite number (the URDF parser drops such errors: a link with
+    ``mass="nan"`` or ``mass="heavy"`` loaded with mass 0 and a wrong plan)."""
+    lines = path.read_text(errors="replace").splitlines()
+
+    def line_of(link: str, start: int = 0) -> int:
+        for k, text in enumerate(lines[start:], start + 1):
+            if f'name="{link}"' in text or f"name='{link}'" in text:
+                return k
+        return 0
+
+    for link in root.iter("link"):
+        name = link.get("name", "?")
+        for inertial in link.findall("inertial"):
+            values = []
+            mass = inertial.find("mass")
+            if mass is not None:
+                values.append(("mass value", mass.get("value")))
+            inertia = inertial.find("inertia")
+            if inertia is not None:
+                values += [(key, inertia.get(key)) for key in
+                           ("ixx", "ixy", "ixz", "iyy", "iyz", "izz") if key in inertia.keys()]
+            for key, text in values:
+                try:
+                    number = float(text) if text is not None else math.nan
+                except ValueError:
+                    number = math.nan
+                if not math.isfinite(number):
+                    where = line_of(name)
+                    raise ModelError(
+                        f"URDF {path}{f' (near line {where})' if where else ''}: link "
+                        f"{name!r} has {key} = {text!r}, not a finite number; fix the "
+                        "<inertial> element"
+                    )
+                if key == "mass value" and number < 0:
+                    raise ModelError(f"URDF {path}: link {name!r} has a non-physical inertia: "
+                                     f"mass {text} kg is negative")
+
+
 def parse_urdf(path: str | os.PathLike[str], package_dirs: Sequence[Path] = ()) -> pin.Model:
     """Build a Pinocchio model from a URDF file, with the parser's own messages on failure.
 
@@ -199,6 +240,7 @@ def parse_urdf(path: str | os.PathLike[str], package_dirs: Sequence[Path] = ()) 
         raise ModelError(f"cannot read URDF {path}: {exc}") from exc
     if root.tag != "robot":
         raise ModelError(f"URDF {path}: root element is <{root.tag}>, expected <robot>")
+    _check_inertial_values(path, root)
     with _captured_c_stderr() as captured:
         try:
             model = pin.buildModelFromUrdf(str(path))
