@@ -49,8 +49,13 @@ class SavedRun:
     experiment: Experiment
 
 
-def load_run(path: str | os.PathLike[str]) -> SavedRun:
+def load_run(path: str | os.PathLike[str],
+             experiments_dir: str | os.PathLike[str] | None = None) -> SavedRun:
     """Read a run file and rebuild its experiment from the metadata.
+
+    The metadata may name a shipped experiment, or a TOML file beside the run file (or
+    below its folder, or under ``experiments_dir``); a run file naming any other file
+    is refused, not opened (a crafted file named /etc/passwd).
 
     Raises:
         RunFileError: If the file is missing, is not a rollout, names no
@@ -83,22 +88,46 @@ def load_run(path: str | os.PathLike[str]) -> SavedRun:
             "pass metadata={'experiment_file': 'my_experiment.toml'} to pathtrack.runs.run, "
             "or play the rollout with pathtrack.viewer.Viewer(robot).play(rollout, coords=...)"
         )
-    candidates = []
+    from pathtrack.experiment import EXPERIMENTS_DIR
+
+    allowed = [path.parent.resolve()] + ([Path(experiments_dir).resolve()]
+                                         if experiments_dir is not None else [])
+    shipped = EXPERIMENTS_DIR.resolve()
+    candidates, refused = [], []
     for source in sources:
-        candidates.append(source)
-        if not Path(source).is_absolute():
-            candidates.append(str(path.parent / source))
+        as_path = Path(source)
+        if as_path.suffix != ".toml" and "/" not in source and "\\" not in source:
+            if (shipped / f"{source}.toml").is_file():  # a shipped experiment, by name
+                candidates.append(str(shipped / f"{source}.toml"))
+            continue
+        # a TOML file: the one named, if it lies in an allowed folder or is shipped, else
+        # a copy of it beside the run (`--save-runs` writes one)
+        named = (as_path if as_path.is_absolute() else path.parent / as_path).resolve()
+        if named.suffix == ".toml" and any(folder == named.parent or folder in named.parents
+                                           for folder in (*allowed, shipped)):
+            candidates.append(str(named))
+        else:
+            refused.append(source)
+            copy = path.parent / as_path.name
+            if as_path.suffix == ".toml" and copy.is_file():
+                candidates.append(str(copy.resolve()))
     errors = []
-    for candidate in candidates:
+    for candidate in dict.fromkeys(candidates):
         try:
             experiment = load_experiment(candidate)
             break
         except ConfigError as exc:
             errors.append(f"{candidate!r}: {exc}")
     else:
+        if not errors and refused:
+            raise RunFileError(
+                f"{path} names the experiment file {refused[0]!r}, outside the run's folder: "
+                "pathtrack play opens only shipped experiments and TOML files beside the run "
+                "(or under --experiments DIR); copy the experiment file there"
+            )
         raise RunFileError(
-            f"{path}: its experiment cannot be loaded ({'; '.join(errors)}); put the "
-            "experiment file back where it was, or save the run again"
+            f"{path}: its experiment cannot be loaded ({'; '.join(errors) or 'not found'}); "
+            "put the experiment file back where it was, or save the run again"
         )
     if experiment.robot.nq != rollout.nq:
         raise RunFileError(
@@ -225,6 +254,9 @@ def add_play_parser(subparsers: Any) -> argparse.ArgumentParser:
     play = subparsers.add_parser(
         "play", help="play a saved run in the browser (meshcat), or write it as an HTML page")
     play.add_argument("result", help="a run saved by `demo/track --save-runs` (NPZ)")
+    play.add_argument("--experiments", metavar="DIR", default=None,
+                      help="also open the run's experiment file under this folder (by "
+                           "default only shipped ones and those beside the run)")
     play.add_argument("--speed", type=_positive, default=1.0,
                       help="rollout seconds per second of playback (default 1: real time)")
     play.add_argument("--loop", action="store_true", help="play again and again")
@@ -263,7 +295,7 @@ def _terminate(signum: int, frame: Any) -> None:
 def _play(args: argparse.Namespace) -> int:
     from pathtrack.viewer import Viewer
 
-    saved = load_run(args.result)
+    saved = load_run(args.result, args.experiments)
     experiment = saved.experiment
     plan = plan_experiment(experiment)[1] if args.nominal else None
     robot, coords = experiment.robot, experiment.coords

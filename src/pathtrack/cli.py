@@ -181,6 +181,16 @@ def _report(results: Sequence[Any], dynamics: Any, plan: Any, args: argparse.Nam
             kp = format_gain(result.spec.gains.kp, file_safe=True)
             name = safe_name(f"{result.spec.case}_{result.spec.controller.value}_kp{kp}")
             result.rollout.save(inside(out, f"{name}.npz"))
+        # the experiment file beside the runs, so that `pathtrack play` finds it there
+        source = Path(str(results[0].rollout.metadata.get("experiment_file", ""))) \
+            if results else None
+        if source is not None and source.suffix == ".toml" and source.is_file() and \
+                source.resolve().parent != out.resolve():
+            from pathtrack._files import write_text
+            from pathtrack.experiment import EXPERIMENTS_DIR
+
+            if EXPERIMENTS_DIR.resolve() not in source.resolve().parents:
+                write_text(inside(out, safe_name(source.name)), source.read_text())
         plan.profile.save(out / "plan_profile.npz")
         print(f"wrote {len(results)} runs to {out}")
     if args.html:

@@ -118,3 +118,33 @@ def test_a_hostile_case_name_stays_inside_the_html_folder(tmp_path, capsys):
     pages = sorted(p.name for p in out.iterdir())
     assert pages and all(name.endswith(".html") and "/" not in name for name in pages)
     assert not list(tmp_path.parent.glob("escape*")) and not list(tmp_path.glob("escape*"))
+
+
+def test_a_run_file_may_name_only_a_shipped_experiment_or_a_toml_beside_it(tmp_path,
+                                                                         capsys):
+    from pathtrack._cli_play import RunFileError, load_run
+    from pathtrack.sim import Rollout
+
+    source = tmp_path / "elsewhere" / "mine.toml"
+    source.parent.mkdir()
+    source.write_text(FAST)
+    runs = tmp_path / "runs"
+    assert main(["track", str(source), "--save-runs", str(runs), "--quiet"]) == 0
+    run_file = next(runs.glob("*.npz"))
+    assert (runs / "mine.toml").is_file()  # the experiment was copied beside the runs
+    assert load_run(run_file).experiment.robot.name == "planar2"
+    rollout = Rollout.load(run_file)
+    fields = ("t", "q", "v", "tau_cmd", "tau", "saturated", "status", "progress")
+    for target in ("/etc/passwd", "/etc/shadow", str(tmp_path / "elsewhere" / "mine.toml"),
+                   "../elsewhere/mine.toml"):
+        crafted = tmp_path / "crafted" / "run.npz"
+        crafted.parent.mkdir(exist_ok=True)
+        Rollout(**{k: getattr(rollout, k) for k in fields},
+                metadata={"experiment_file": target}).save(crafted)
+        with pytest.raises(RunFileError, match=r"outside the run's folder") as info:
+            load_run(crafted)
+        assert "root:" not in str(info.value)  # nothing of the file is read or echoed
+    # a folder the user names is allowed
+    assert load_run(crafted, tmp_path / "elsewhere").experiment.robot.name == "planar2"
+    assert main(["play", str(crafted), "--no-browser", "--duration-limit", "0.01"]) == 2
+    assert "outside the run's folder" in capsys.readouterr().err
