@@ -358,17 +358,7 @@ class Projector:
         """
         if self._sparse:
             P, G = self._csc(P), self._csc(G)
-        problem = self._problem(P=P, q=q, G=G, h=h)
-        start = time.perf_counter()
-        try:
-            solution = self._solve_problem(problem, solver=self.solver, **self._options)
-        except Exception as exc:  # noqa: BLE001 - any solver failure becomes a SolverError
-            raise SolverError(f"QP solver {self.solver!r} failed: {exc}", problem) from exc
-        finally:
-            self.last_solve_time = time.perf_counter() - start
-        if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
-            raise SolverError(f"QP solver {self.solver!r} found no solution", problem, solution)
-        return np.asarray(solution.x, dtype=float)
+        return self._run(self._problem(P=P, q=q, G=G, h=h), "solution")
 
     def project(self, xdd_c: FloatArray, reachable: ReachableSet) -> FloatArray:
         """Return the point of ``U~'`` closest to ``xdd_c``.
@@ -376,7 +366,16 @@ class Projector:
         Raises:
             SolverError: If the solver fails; the problem and its answer are attached.
         """
-        problem = self.build_problem(xdd_c, reachable)
+        xdd = self._run(self.build_problem(xdd_c, reachable),
+                        "projection onto the reachable set")
+        if not reachable.contains(xdd, 0.0):
+            # An iterative solver's answer may sit just outside U~': pull it in along
+            # the ray to the origin (inside U~' near the path), so torques stay in limits.
+            xdd = pull_inside(xdd, reachable)
+        return xdd
+
+    def _run(self, problem: qpsolvers.Problem, what: str) -> FloatArray:
+        """Solve ``problem``, timed (``last_solve_time``); a failure is a SolverError."""
         start = time.perf_counter()
         try:
             solution = self._solve_problem(problem, solver=self.solver, **self._options)
@@ -385,17 +384,8 @@ class Projector:
         finally:
             self.last_solve_time = time.perf_counter() - start
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
-            raise SolverError(
-                f"QP solver {self.solver!r} found no projection onto the reachable set",
-                problem,
-                solution,
-            )
-        xdd = np.asarray(solution.x, dtype=float)
-        if not reachable.contains(xdd, 0.0):
-            # An iterative solver's answer may sit just outside U~': pull it in along
-            # the ray to the origin (inside U~' near the path), so torques stay in limits.
-            xdd = pull_inside(xdd, reachable)
-        return xdd
+            raise SolverError(f"QP solver {self.solver!r} found no {what}", problem, solution)
+        return np.asarray(solution.x, dtype=float)
 
 
 def pull_inside(xdd: FloatArray, reachable: ReachableSet) -> FloatArray:
