@@ -43,11 +43,6 @@ def rng():
 @pytest.fixture(scope="session")
 def paper_coarse():
     """The paper's experiment planned on a 300-segment grid: ``(dynamics, plan)``."""
-    from pathtrack.dynamics import PathDynamics
-    from pathtrack.experiment import load_experiment
-    from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+    from tests._experiments import planned
 
-    experiment = load_experiment("paper")
-    dynamics = PathDynamics(experiment.robot, experiment.coords)
-    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=300)).plan(experiment.q_start)
-    return dynamics, plan
+    return planned("paper", 300)[1:]

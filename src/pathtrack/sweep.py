@@ -359,7 +359,7 @@ def _planned(tables: Mapping[str, Any]):
 def _torque_violations(rollout: Any, robot: Any) -> int:
     """Number of (step, joint) samples whose applied torque leaves the limits (more than
     round-off), from the rollout itself, not from the controller's flag."""
-    tau = np.asarray(rollout.tau_cmd if hasattr(rollout, "tau_cmd") else rollout.tau)
+    tau = np.asarray(rollout.tau_cmd)
     scale = np.maximum(np.abs(robot.tau_min), np.abs(robot.tau_max))
     excess = np.maximum(tau - robot.tau_max, robot.tau_min - tau) / scale
     return int(np.count_nonzero(excess > 1e-9))

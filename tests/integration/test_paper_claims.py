@@ -15,18 +15,15 @@ import pytest
 from pathtrack import runs
 from pathtrack.control.base import ControlStatus
 from pathtrack.control.path_tracking import SpeedLaw
-from pathtrack.dynamics import PathDynamics
 from pathtrack.experiment import load_experiment
 from pathtrack.metrics import max_path_error_after
 from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+from tests._experiments import planned
 
 
 @pytest.fixture(scope="module")
 def setup():
-    experiment = load_experiment("paper")
-    dynamics = PathDynamics(experiment.robot, experiment.coords)
-    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=1000)).plan(experiment.q_start)
-    return dynamics, plan
+    return planned("paper", 1000)[1:]
 
 
 @pytest.fixture(scope="module")

@@ -23,6 +23,7 @@ from pathtrack.viewer import (
     playback_frames,
     tube_mesh,
 )
+from tests._experiments import planned
 
 
 def make_rollout(q: np.ndarray, saturated: np.ndarray, dt: float = 1e-3) -> Rollout:
@@ -36,9 +37,7 @@ def make_rollout(q: np.ndarray, saturated: np.ndarray, dt: float = 1e-3) -> Roll
 
 @pytest.fixture(scope="module")
 def paper():
-    experiment = load_experiment("paper")
-    dynamics = PathDynamics(experiment.robot, experiment.coords)
-    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=300)).plan(experiment.q_start)
+    experiment, _, plan = planned("paper", 300)
     return experiment, plan
 
 

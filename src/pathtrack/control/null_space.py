@@ -124,26 +124,11 @@ class _QuinticTable:
     one ``(3, 5) @ (5, nv)`` product per call instead of some thirty vector operations.
     """
 
-    # the Hermite basis h10, h20, h01, h11, h21 of JointPath.evaluate in tau^1 .. tau^5
-    _BASIS = np.array([
-        [1.0, 0.0, -6.0, 8.0, -3.0],
-        [0.0, 0.5, -1.5, 1.5, -0.5],
-        [0.0, 0.0, 10.0, -15.0, 6.0],
-        [0.0, 0.0, -4.0, 7.0, -3.0],
-        [0.0, 0.0, 0.5, -1.0, 0.5],
-    ])
-
     def __init__(self, joint_path: JointPath) -> None:
-        s = np.asarray(joint_path.s, dtype=float)
-        q, dq, ddq = (np.asarray(a, dtype=float) for a in
-                      (joint_path.q, joint_path.dq, joint_path.ddq))
-        h = np.diff(s)[:, None]
-        terms = np.stack([dq[:-1] * h, ddq[:-1] * h * h, q[1:] - q[:-1], dq[1:] * h,
-                          ddq[1:] * h * h], axis=1)  # (N, 5, nv)
-        self._coef = np.einsum("bp,nbv->npv", self._BASIS, terms)  # (N, 5 powers, nv)
-        self._q = q
-        self._grid = s.tolist()
-        self._h = h[:, 0].tolist()
+        self._coef = joint_path.monomials()  # (N, 5 powers, nv)
+        self._q = np.asarray(joint_path.q, dtype=float)
+        self._grid = np.asarray(joint_path.s, dtype=float).tolist()
+        self._h = np.diff(joint_path.s).tolist()
 
     def evaluate(self, s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Return ``(q, q', q'')`` at ``s`` (clamped to the grid)."""

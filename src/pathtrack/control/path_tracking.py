@@ -421,15 +421,10 @@ class PathTrackingController(Controller):
         # the torque of the posture's w, affine in sdd: MZ MZ^T (acc + q_n' sdd)
         base = ps.M_x.dot(xdd) + MZ.dot(MZ.T.dot(acc))
         slope = ps.m_s + MZ.dot(MZ.T.dot(dq_n))
-        lo, hi = interval_from_torques(base.tolist(), slope.tolist(), lower.tolist(),
-                                       upper.tolist())
-        if lo <= hi:
-            kept = lo if sdd < lo else (hi if sdd > hi else sdd)
-            share = max(0.0, 1.0 - null_error / posture.gains.band)
-            sdd = kept + share * (sdd - kept)
-        else:
-            # no sdd keeps the posture's w: the (sdd, w) within the box closest to it
-            sdd = self._posture_first(ps, MZ, xdd, acc, dq_n, sdd, lower, upper)
+        keeping = interval_from_torques(base.tolist(), slope.tolist(), lower.tolist(),
+                                        upper.tolist())
+        sdd = self._share_with_posture(keeping, ps, MZ, xdd, acc, dq_n, sdd, lower, upper,
+                                       null_error)
         task = ps.M_tilde.dot(np.append(xdd, sdd))
         w0 = MZ.T.dot(acc + dq_n * sdd)  # Z^T M theta_dd_0
         torque = MZ.dot(w0)
@@ -456,21 +451,31 @@ class PathTrackingController(Controller):
         g = ps.M_x.dot(xdd).tolist()
         sigmas = ps.m_s.tolist()
         lower_l, upper_l = lower.tolist(), upper.tolist()
-        lo, hi = interval_from_torques(
+        keeping = interval_from_torques(
             [g_i + m * alpha for g_i, m in zip(g, mus, strict=True)],
             [s_i + m * beta for s_i, m in zip(sigmas, mus, strict=True)], lower_l, upper_l)
-        if lo <= hi:
-            kept = lo if sdd < lo else (hi if sdd > hi else sdd)
-            share = max(0.0, 1.0 - null_error / self._posture.gains.band)
-            sdd = kept + share * (sdd - kept)
-        else:
-            # no sdd keeps the posture's w: the (sdd, w) within the box closest to it
-            sdd = self._posture_first(ps, MZ, xdd, acc, dq_n, sdd, lower, upper)
+        sdd = self._share_with_posture(keeping, ps, MZ, xdd, acc, dq_n, sdd, lower, upper,
+                                       null_error)
         task = [g_i + s_i * sdd for g_i, s_i in zip(g, sigmas, strict=True)]
         lo, hi = interval_from_torques(task, mus, lower_l, upper_l)
         w = alpha + beta * sdd
         w = 0.5 * (lo + hi) if lo > hi else (lo if w < lo else (hi if w > hi else w))
         return sdd, [t_i + m * w for t_i, m in zip(task, mus, strict=True)], null_error
+
+    def _share_with_posture(
+        self, keeping: tuple[float, float], ps: PathState, MZ: np.ndarray, xdd: np.ndarray,
+        acc: np.ndarray, dq_n: np.ndarray, sdd: float, lower: np.ndarray, upper: np.ndarray,
+        null_error: float,
+    ) -> float:
+        """Return ``sdd`` moved toward ``keeping``, the interval that keeps the posture's
+        ``w``, by the share the posture error takes (all of it at ``PostureGains.band``);
+        where that interval is empty, :meth:`_posture_first`."""
+        lo, hi = keeping
+        if lo > hi:  # no sdd keeps the posture's w: the (sdd, w) within the box closest to it
+            return self._posture_first(ps, MZ, xdd, acc, dq_n, sdd, lower, upper)
+        kept = lo if sdd < lo else (hi if sdd > hi else sdd)
+        share = max(0.0, 1.0 - null_error / self._posture.gains.band)
+        return kept + share * (sdd - kept)
 
     def _posture_first(
         self, ps: PathState, MZ: np.ndarray, xdd: np.ndarray, acc: np.ndarray,

@@ -21,13 +21,13 @@ from pathtrack.control.path_tracking import (
     sdd_command,
 )
 from pathtrack.control.projection import interval_from_torques
-from pathtrack.dynamics import PathDynamics
 from pathtrack.dynamics.joint_path import solve_ik
 from pathtrack.experiment import load_experiment
 from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
 from pathtrack.planning.profile import PathProfile
 from pathtrack.robot import with_scaled_masses
 from pathtrack.sim import Plant, simulate
+from tests._experiments import planned
 
 OFF = CorrectionSettings(enabled=False)
 
@@ -244,10 +244,7 @@ def test_stall_guard_builds_up_while_the_arm_lags_and_decays_when_it_moves(paper
 # ------------------------------------------------------------------ torque self-check
 @pytest.fixture(scope="module")
 def ur5_case():
-    experiment = load_experiment("ur5")
-    dynamics = PathDynamics(experiment.robot, experiment.coords)
-    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=100)).plan(experiment.q_start)
-    return dynamics, plan
+    return planned("ur5", 100)[1:]
 
 
 def _excess(r, sigmas, lower, upper, inv_limit, sdd):

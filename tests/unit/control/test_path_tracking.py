@@ -19,14 +19,12 @@ from pathtrack.control.path_tracking import (
 from pathtrack.dynamics import PathDynamics
 from pathtrack.experiment import load_experiment
 from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
+from tests._experiments import planned
 
 
 @pytest.fixture(scope="module")
 def paper():
-    experiment = load_experiment("paper")
-    dynamics = PathDynamics(experiment.robot, experiment.coords)
-    plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=500)).plan(experiment.q_start)
-    return dynamics, plan
+    return planned("paper", 500)[1:]
 
 
 def _realised_steps(dynamics, plan, gains, *, stride, speed, seed):
