@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import signal
 import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -270,6 +269,9 @@ def add_play_parser(subparsers: Any) -> argparse.ArgumentParser:
                       help="stop after S seconds of playback (also with --loop)")
     play.add_argument("--fps", type=_positive, default=None,
                       help="frames per second (default 30 live, 60 in --html)")
+    play.add_argument("--host", default="127.0.0.1",
+                      help="the address the viewer's server listens on (default 127.0.0.1: "
+                           "this machine only; 0.0.0.0 serves every interface)")
     play.add_argument("--zmq-url", default=None,
                       help="attach to a running meshcat-server (e.g. tcp://127.0.0.1:6000)")
     play.set_defaults(func=cmd_play)
@@ -277,22 +279,7 @@ def add_play_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    """Run ``pathtrack play``; return the exit status.
-
-    SIGTERM ends it like Ctrl-C does: the meshcat server it started is ended too.
-    """
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return _play(args)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
-def _terminate(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
-def _play(args: argparse.Namespace) -> int:
+    """Run ``pathtrack play``; return the exit status."""
     from pathtrack.viewer import Viewer
 
     saved = load_run(args.result, args.experiments)
@@ -308,7 +295,7 @@ def _play(args: argparse.Namespace) -> int:
         print(f"wrote {out} ({size:.1f} MB, {time.perf_counter() - start:.2f} s); open it in "
               "a browser (no server needed)")
         return 0
-    with Viewer(robot, zmq_url=args.zmq_url, open=False) as viewer:
+    with Viewer(robot, zmq_url=args.zmq_url, open=False, host=args.host) as viewer:
         server = f", server pid {viewer.server_pid}" if viewer.server_pid else ""
         print(f"meshcat viewer at {viewer.url} (zmq {viewer.zmq_url}{server})", flush=True)
         opened = not args.no_browser and viewer.open()

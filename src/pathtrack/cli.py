@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from pathtrack._signals import terminate_as_interrupt
 from pathtrack.exceptions import ConfigError, PathtrackError
 
 
@@ -353,7 +354,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args))
+        with terminate_as_interrupt():
+            return int(args.func(args))
     except PathtrackError as exc:
         print(f"pathtrack: error: {exc}", file=sys.stderr)
         return 2

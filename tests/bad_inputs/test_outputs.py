@@ -148,3 +148,40 @@ def test_a_run_file_may_name_only_a_shipped_experiment_or_a_toml_beside_it(tmp_p
     assert load_run(crafted, tmp_path / "elsewhere").experiment.robot.name == "planar2"
     assert main(["play", str(crafted), "--no-browser", "--duration-limit", "0.01"]) == 2
     assert "outside the run's folder" in capsys.readouterr().err
+
+
+def test_an_interrupt_at_any_moment_of_a_demo_leaves_only_complete_files(tmp_path):
+    """SIGINT (Ctrl-C) and SIGTERM at random moments of ``demo --save-runs``: each
+    attempt exits 0 or 130 with one line, and every file left is a whole run."""
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import numpy as np
+
+    from pathtrack._cli_play import load_run
+
+    rng = random.Random(12)
+    for attempt, signum in enumerate([signal.SIGINT, signal.SIGTERM, signal.SIGINT]):
+        out = tmp_path / f"runs{attempt}"
+        proc = subprocess.Popen([sys.executable, "-m", "pathtrack.cli", "demo", "--quiet",
+                                 "--save-runs", str(out)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        delay = rng.uniform(1.5, 5.0)  # the imports take about 1.5 s, the demo 3-4 s more
+        time.sleep(delay)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode in (0, 130), (delay, err)
+        if proc.returncode == 130:
+            assert err.strip().splitlines() == ["pathtrack: interrupted"], (delay, err)
+        files = sorted(out.iterdir()) if out.is_dir() else []
+        for path in files:
+            assert path.suffix == ".npz", path  # no temporaries
+            if path.name == "plan_profile.npz":
+                with np.load(path) as archive:
+                    assert np.all(np.isfinite(archive["s"]))
+            else:
+                run = load_run(path)
+                assert run.rollout.q.shape[0] == run.rollout.t.shape[0] > 100

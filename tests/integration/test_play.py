@@ -243,7 +243,8 @@ def test_play_serves_the_viewer_and_ends_cleanly(paper_run):
     assert not _port_open(web_port) and not _port_open(zmq_port)
 
 
-def test_stopping_play_stops_its_server(paper_run):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_stopping_play_stops_its_server(paper_run, signum):
     command = [*_play_command(), str(paper_run[0]), "--no-browser", "--loop"]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -253,7 +254,7 @@ def test_stopping_play_stops_its_server(paper_run):
         web_port, pid = int(match[1]), int(match[2])
         time.sleep(0.5)  # playing, in a loop without end
         assert proc.poll() is None and _alive(pid)
-        proc.send_signal(signal.SIGTERM)  # what a service manager or `kill` sends
+        proc.send_signal(signum)  # Ctrl-C, or what a service manager or `kill` sends
         out, err = proc.communicate(timeout=30)
     finally:
         if proc.poll() is None:

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import base64
 import re
+import signal
 import socket
+import subprocess
+import sys
 import time
 
 import numpy as np
+import psutil
 import pytest
 import umsgpack
 
@@ -288,10 +292,47 @@ def test_live_playback_keeps_to_the_clock_and_close_frees_the_server(paper):
     assert "/meshcat/pathtrack/lines/mine" in scene
     viewer.close()
     viewer.close()  # idempotent
-    assert viewer.vis.window.server_proc.poll() is not None
+    assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
     assert not _port_open(port)
     with pytest.raises(PlaybackError, match="closed"):
         viewer.show(experiment.q_start)
+
+
+def _listening(pid: int) -> list[tuple[str, int]]:
+    """The (address, port) pairs process ``pid`` listens on (TCP, IPv4 and IPv6)."""
+    return [(c.laddr.ip, c.laddr.port) for c in psutil.Process(pid).net_connections("inet")
+            if c.status == psutil.CONN_LISTEN]
+
+
+def test_the_viewer_serves_this_machine_only(planar2):
+    with Viewer(planar2, open=False) as viewer:
+        listening = _listening(viewer.server_pid)
+        web_port = int(viewer.url.rsplit(":", 1)[1].split("/")[0])
+        zmq_port = int(viewer.zmq_url.rsplit(":", 1)[1])
+        assert viewer.url.startswith("http://127.0.0.1:")
+    # Both sockets, and nothing on 0.0.0.0 or [::] (meshcat's own server binds those).
+    assert sorted(listening) == sorted([("127.0.0.1", web_port), ("127.0.0.1", zmq_port)])
+
+
+def test_the_viewer_server_dies_with_the_process_that_started_it(tmp_path):
+    """Even a SIGKILL of its parent, which runs no cleanup, leaves no server behind."""
+    script = ("from pathtrack.robot import load_robot; from pathtrack.viewer import Viewer; "
+              "import time; v = Viewer(load_robot('planar2'), open=False); "
+              "print(v.server_pid, flush=True); time.sleep(60)")
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        pid = int(parent.stdout.readline())
+        server = psutil.Process(pid)
+        assert server.ppid() == parent.pid and server.is_running()
+        ports = [port for _, port in _listening(pid)]
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(timeout=10)
+        server.wait(timeout=5)  # psutil.TimeoutExpired if it outlived its parent
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+    assert not any(_port_open(port) for port in ports)
 
 
 def test_attaching_to_no_server_fails_fast(planar2):
@@ -307,6 +348,7 @@ def test_a_viewer_attaches_to_a_running_server_and_leaves_it_running(planar2):
         assert second.server_pid is None and second.url == first.url
         second.show([0.3, 1.0])
         second.close()
-        assert first.vis.window.server_proc.poll() is None  # not ours to end
+        server = psutil.Process(first.server_pid)
+        assert server.is_running() and server.status() != psutil.STATUS_ZOMBIE  # not ours
         first.show([0.0, 0.5])  # and it still answers
-    assert first.vis.window.server_proc.poll() is not None
+    assert not server.is_running() or server.status() == psutil.STATUS_ZOMBIE

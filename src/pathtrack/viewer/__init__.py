@@ -27,17 +27,20 @@ origin, so the scene is shifted to put the point of interest there.
 process this viewer started.
 """
 
-from pathtrack.viewer._common import (
-    DESIRED_PATH_COLOR,
-    LIMIT_COLOR,
-    NOMINAL_COLOR,
-    TRACE_COLOR,
-    PlaybackError,
-)
-from pathtrack.viewer.frames import PlaybackFrames, playback_frames
-from pathtrack.viewer.geometry import RobotGeometry, load_geometry
-from pathtrack.viewer.player import Viewer
-from pathtrack.viewer.shapes import desired_path_points, tube_mesh
+from pathtrack._signals import deferred_signals
+
+with deferred_signals():  # trimesh's import swallows a Ctrl-C (it catches BaseException)
+    from pathtrack.viewer._common import (
+        DESIRED_PATH_COLOR,
+        LIMIT_COLOR,
+        NOMINAL_COLOR,
+        TRACE_COLOR,
+        PlaybackError,
+    )
+    from pathtrack.viewer.frames import PlaybackFrames, playback_frames
+    from pathtrack.viewer.geometry import RobotGeometry, load_geometry
+    from pathtrack.viewer.player import Viewer
+    from pathtrack.viewer.shapes import desired_path_points, tube_mesh
 
 __all__ = [
     "DESIRED_PATH_COLOR",

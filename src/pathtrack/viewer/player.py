@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import dataclasses
 import io
@@ -90,7 +91,11 @@ class Viewer:
         robot: The robot to show.
         zmq_url: A running meshcat server to attach to (e.g.
             ``"tcp://127.0.0.1:6000"`` from ``meshcat-server``); default: start
-            a server process, which :meth:`close` ends.
+            a server process, which :meth:`close` ends. It never outlives this
+            process, whatever ends it (a signal, even SIGKILL).
+        host: The address the started server listens on (both its sockets):
+            127.0.0.1 by default, so only this machine sees the viewer; give
+            ``"0.0.0.0"`` to serve every interface, deliberately.
         open: Open the viewer page in a web browser. Without a browser (or
             with False) point one at :attr:`url`; it is logged.
 
@@ -103,13 +108,21 @@ class Viewer:
             shapes cannot be built.
     """
 
-    def __init__(self, robot: RobotModel, *, zmq_url: str | None = None, open: bool = True) -> None:
+    def __init__(self, robot: RobotModel, *, zmq_url: str | None = None, open: bool = True,
+                 host: str = "127.0.0.1") -> None:
         self.robot = robot
         self.geometry = load_geometry(robot)
-        if zmq_url is not None:
+        self._server: subprocess.Popen[bytes] | None = None
+        if zmq_url is None:
+            self._server, zmq_url = _start_server(host)
+        else:
             _check_server(zmq_url)
-        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL
-            self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL
+                self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+        except BaseException:
+            _stop_server(self._server)
+            raise
         self._closed = False
         self._animated = False
         self._camera: tuple[np.ndarray, np.ndarray] | None = None  # set_camera's view
@@ -140,8 +153,7 @@ class Viewer:
     @property
     def server_pid(self) -> int | None:
         """Process id of the meshcat server this viewer started (None if it attached)."""
-        proc = self.vis.window.server_proc
-        return None if proc is None else int(proc.pid)
+        return None if self._server is None else int(self._server.pid)
 
     def open(self, *, wait: bool = False) -> bool:
         """Open :attr:`url` in a web browser.
@@ -178,19 +190,7 @@ class Viewer:
         window = self.vis.window
         with contextlib.suppress(zmq.ZMQError):
             window.zmq_socket.close(linger=0)
-        proc = window.server_proc
-        if proc is None:
-            return
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        for stream in (proc.stdout, proc.stderr):
-            if stream is not None:
-                stream.close()
+        _stop_server(self._server)
 
     def __enter__(self) -> Viewer:
         return self
@@ -580,6 +580,47 @@ def _animation(playback: _Playback, pieces: Sequence[tuple[str, int]], hold: int
         animation.clips[node(path)] = clip
     return animation
 
+
+
+def _start_server(host: str) -> tuple[subprocess.Popen[bytes], str]:
+    """Start meshcat's server on ``host`` (see :mod:`pathtrack.viewer._server`); return
+    the process and its command socket's address."""
+    command = [sys.executable, "-u", "-m", "pathtrack.viewer._server", "--host", host,
+               "--parent", str(os.getpid())]
+    # Its own session: a Ctrl-C in the terminal reaches this process, which ends it.
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline().decode(errors="replace").strip()
+        if not line.startswith("zmq_url="):
+            proc.wait(timeout=10)
+            error = proc.stderr.read().decode(errors="replace").strip() if proc.stderr else ""
+            raise PlaybackError(f"the meshcat server did not start on {host!r} (exit "
+                                f"{proc.returncode}): {error.splitlines()[-1] if error else line}")
+        proc.stdout.readline()  # web_url=...
+    except BaseException:
+        _stop_server(proc)
+        raise
+    atexit.register(_stop_server, proc)
+    return proc, line.removeprefix("zmq_url=")
+
+
+def _stop_server(proc: subprocess.Popen[bytes] | None) -> None:
+    """End a server process started by :func:`_start_server` (idempotent); its ports
+    are free when this returns."""
+    if proc is None:
+        return
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    for stream in (proc.stdout, proc.stderr):
+        if stream is not None:
+            stream.close()
 
 
 def _check_server(zmq_url: str, timeout_s: float = 3.0) -> None:
