@@ -1,6 +1,7 @@
 """The ``pathtrack`` command: a thin argparse layer over the library.
 
-Sub-commands: ``info`` (a robot's summary), ``plan`` (minimum-time plan of an
+Sub-commands: ``info`` (a robot's summary), ``check`` (URDFs and experiment files,
+without planning), ``plan`` (minimum-time plan of an
 experiment file), ``demo`` (the paper's Section V), ``track`` (any experiment
 file in closed loop), ``play`` (a saved run in the browser, or as one HTML file).
 """
@@ -29,6 +30,80 @@ def _cmd_info(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot, tool_frame=args.tool_frame)
     print(robot.summary())
     return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    """Check URDFs, robot names and experiment or sweep files; exit 2 on any error."""
+    errors = 0
+    for target in args.targets:
+        findings, summary = _check_one(target, args.package_dir)
+        for finding in findings:
+            print(finding)
+        bad = sum(": error: " in f for f in findings)
+        warnings = len(findings) - bad
+        errors += bad
+        print(f"{target}: {summary}, {bad} error{'s' * (bad != 1)}, "
+              f"{warnings} warning{'s' * (warnings != 1)}")
+    return 2 if errors else 0
+
+
+def _check_one(target: str, package_dirs: Sequence[str]) -> tuple[list[str], str]:
+    """The findings (formatted lines) about one target of ``pathtrack check``, and a
+    summary of what it is. A name that is a robot and a shipped experiment (ur5) is
+    checked as both."""
+    from pathtrack.experiment import EXPERIMENTS_DIR
+    from pathtrack.robot.check import check_urdf
+    from pathtrack.robot.loading import REGISTRY, load_robot
+
+    path = Path(target)
+    if target in REGISTRY or (path.suffix.lower() in (".urdf", ".xml")):
+        try:
+            robot = load_robot(target) if target in REGISTRY else None
+        except PathtrackError as exc:
+            return [f"{target}: error: {exc}"], "robot"
+        urdf = robot.urdf_path if robot is not None else path
+        if not urdf.is_file():
+            return [f"{urdf}: error: no such file"], "URDF"
+        packages = [*package_dirs, *(robot.package_dirs if robot is not None else ())]
+        findings = [f.format(urdf) for f in check_urdf(urdf, packages)]
+        summary = f"URDF {urdf.name}"
+        if target in REGISTRY and (EXPERIMENTS_DIR / f"{target}.toml").is_file():
+            more, what = _check_toml(target, package_dirs, urdf_warnings=False)
+            findings, summary = findings + more, f"{summary} and {what}"
+        return findings, summary
+    return _check_toml(target, package_dirs)
+
+
+def _check_toml(target: str, package_dirs: Sequence[str], *,
+                urdf_warnings: bool = True) -> tuple[list[str], str]:
+    from pathtrack.experiment import EXPERIMENTS_DIR, load_experiment, tomllib
+    from pathtrack.robot.check import check_urdf
+    from pathtrack.runs import specs_from_tables
+    from pathtrack.sweep import SWEEPS_DIR, load_sweep
+
+    path = Path(target)
+    if path.is_file():  # a sweep file names its base experiment at the top
+        try:
+            is_sweep = "experiment" in tomllib.loads(path.read_text(errors="replace"))
+        except tomllib.TOMLDecodeError:
+            is_sweep = False  # load_experiment says where the syntax error is
+    else:
+        is_sweep = (not (EXPERIMENTS_DIR / f"{target}.toml").is_file()
+                    and (SWEEPS_DIR / f"{target}.toml").is_file())
+    try:
+        if is_sweep:
+            sweep = load_sweep(target)
+            return [], f"sweep {sweep.name} ({len(sweep.axes)} axes)"
+        experiment = load_experiment(target)
+        specs = specs_from_tables(experiment.tables, experiment.robot.nv, robot=experiment.robot)
+    except PathtrackError as exc:
+        return [f"{target}: error: {exc}"], "experiment"
+    robot = experiment.robot
+    findings = [f.format(robot.urdf_path) for f in
+                check_urdf(robot.urdf_path, [*package_dirs, *robot.package_dirs])
+                if urdf_warnings and f.severity == "warning"]  # errors stopped the load
+    return findings, (f"experiment {experiment.name} (robot {robot.name}, {robot.nv} joints, "
+                      f"{len(specs)} run{'s' * (len(specs) != 1)})")
 
 
 def _plan(experiment: Any, grid_points: int | None = None) -> tuple[Any, Any]:
@@ -227,9 +302,10 @@ def _cmd_track(args: argparse.Namespace) -> int:
     from pathtrack.runs import specs_from_tables
 
     experiment = load_experiment(args.file)
+    # every run setting is checked before the plan, which takes seconds
+    specs = specs_from_tables(experiment.tables, experiment.robot.nv, robot=experiment.robot)
     dynamics, plan = _plan(experiment)
     print(f"{experiment.name}: minimum time {plan.duration:.4f} s")
-    specs = specs_from_tables(experiment.tables, experiment.robot.nv, robot=experiment.robot)
     results = _run_all(specs, dynamics, plan, args.quiet, experiment)
     _report(results, dynamics, plan, args, experiment.name)
     return 0
@@ -250,6 +326,16 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("robot", nargs="?", help="robot name or URDF path; none lists the names")
     info.add_argument("--tool-frame", default=None, help="tool frame (default: the robot's)")
     info.set_defaults(func=_cmd_info)
+
+    check = sub.add_parser(
+        "check", help="check URDFs, robots and experiment or sweep files, without planning",
+        description="Report every problem of each URDF at once (FILE:LINE: error|warning: "
+                    "...), or the first of an experiment or sweep file. Exit 2 on any error.")
+    check.add_argument("targets", nargs="+", metavar="TARGET",
+                       help="a URDF file, a robot name (ur5), an experiment or sweep file")
+    check.add_argument("--package-dir", action="append", default=[], metavar="DIR",
+                       help="a folder package:// mesh URIs resolve in (repeatable)")
+    check.set_defaults(func=_cmd_check)
 
     plan = sub.add_parser("plan", help="plan the minimum-time motion of an experiment file")
     plan.add_argument("file", help="experiment TOML file, or a shipped name (paper, planar3, ur5)")

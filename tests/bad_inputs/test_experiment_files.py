@@ -3,6 +3,8 @@ no traceback (issue 12's catalogue: the rows of its "tracebacks" and "silently w
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from pathtrack.cli import main
@@ -98,7 +100,8 @@ def test_a_urdf_with_a_non_numeric_mass_is_refused_naming_the_link(tmp_path, cap
     assert main(["plan", str(experiment)]) == 2  # the urdf beside the TOML is found
     err = capsys.readouterr().err
     assert "Traceback" not in err and "not a finite number" in err and "link" in err
-    assert "near line" in err
+    line = text[:first].count("\n") + 1  # the <mass> element's line
+    assert re.search(rf"arm\.urdf, line {line}: link 'link1' has mass '{bad}'", err), err
 
 
 def test_a_relative_urdf_is_resolved_beside_the_experiment_file(tmp_path, capsys,

@@ -10,12 +10,10 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import importlib.resources
-import math
 import os
 import sys
 import sysconfig
 import tempfile
-import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
@@ -178,46 +176,6 @@ def load_robot(
     )
 
 
-def _check_inertial_values(path: Path, root: ET.Element) -> None:
-    """Raise a ModelError naming the link, the file and the line of the first inertial
-    value that is not a finite number (the URDF parser drops such errors: a link with
-    ``mass="nan"`` or ``mass="heavy"`` loaded with mass 0 and a wrong plan)."""
-    lines = path.read_text(errors="replace").splitlines()
-
-    def line_of(link: str, start: int = 0) -> int:
-        for k, text in enumerate(lines[start:], start + 1):
-            if f'name="{link}"' in text or f"name='{link}'" in text:
-                return k
-        return 0
-
-    for link in root.iter("link"):
-        name = link.get("name", "?")
-        for inertial in link.findall("inertial"):
-            values = []
-            mass = inertial.find("mass")
-            if mass is not None:
-                values.append(("mass value", mass.get("value")))
-            inertia = inertial.find("inertia")
-            if inertia is not None:
-                values += [(key, inertia.get(key)) for key in
-                           ("ixx", "ixy", "ixz", "iyy", "iyz", "izz") if key in inertia.keys()]
-            for key, text in values:
-                try:
-                    number = float(text) if text is not None else math.nan
-                except ValueError:
-                    number = math.nan
-                if not math.isfinite(number):
-                    where = line_of(name)
-                    raise ModelError(
-                        f"URDF {path}{f' (near line {where})' if where else ''}: link "
-                        f"{name!r} has {key} = {text!r}, not a finite number; fix the "
-                        "<inertial> element"
-                    )
-                if key == "mass value" and number < 0:
-                    raise ModelError(f"URDF {path}: link {name!r} has a non-physical inertia: "
-                                     f"mass {text} kg is negative")
-
-
 def parse_urdf(path: str | os.PathLike[str], package_dirs: Sequence[Path] = ()) -> pin.Model:
     """Build a Pinocchio model from a URDF file, with the parser's own messages on failure.
 
@@ -226,21 +184,24 @@ def parse_urdf(path: str | os.PathLike[str], package_dirs: Sequence[Path] = ()) 
     put into the error.
 
     Raises:
-        ModelError: If the file does not parse or holds a non-physical inertia.
+        ModelError: If the file does not parse, or holds a value that is not a finite
+            number, a negative mass or an inertia that is not positive semi-definite
+            (:data:`pathtrack.robot.check.REFUSED_AT_LOAD`; ``pathtrack check`` reports
+            the rest).
     """
+    from pathtrack.robot.check import REFUSED_AT_LOAD, parse_xml, xml_findings
+
     path = Path(path)
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        line, column = exc.position
-        raise ModelError(
-            f"URDF {path} is not well-formed XML: {exc} (line {line}, column {column})"
-        ) from exc
-    except OSError as exc:
-        raise ModelError(f"cannot read URDF {path}: {exc}") from exc
-    if root.tag != "robot":
-        raise ModelError(f"URDF {path}: root element is <{root.tag}>, expected <robot>")
-    _check_inertial_values(path, root)
+    tree, findings = parse_xml(path)
+    if tree is not None:
+        findings = xml_findings(tree)
+    refused = [f for f in findings if f.severity == "error" and f.code in REFUSED_AT_LOAD]
+    if refused:
+        first = refused[0]
+        more = f" (and {len(refused) - 1} more: run `pathtrack check {path}`)" \
+            if len(refused) > 1 else ""
+        where = f", line {first.line}" if first.line else ""
+        raise ModelError(f"URDF {path}{where}: {first.message}{more}")
     with _captured_c_stderr() as captured:
         try:
             model = pin.buildModelFromUrdf(str(path))

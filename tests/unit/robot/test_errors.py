@@ -27,7 +27,7 @@ def test_malformed_xml_reports_the_line(tmp_path):
     closing = max(i for i, line in enumerate(lines) if "</joint>" in line)
     del lines[closing]  # drop the closing tag of the last joint
     path = _write(tmp_path, "\n".join(lines))
-    with pytest.raises(ModelError, match=r"not well-formed XML: mismatched tag.*line \d+"):
+    with pytest.raises(ModelError, match=r"line \d+: not well-formed XML: mismatched tag"):
         load_robot(path)
 
 
@@ -49,7 +49,7 @@ def test_revolute_joint_without_limits_is_reported(tmp_path):
 
 def test_negative_mass_is_rejected(tmp_path):
     text = GOOD.replace('<mass value="0.5"/>', '<mass value="-0.5"/>')
-    with pytest.raises(ModelError, match=r"non-physical inertia.*mass -0.5"):
+    with pytest.raises(ModelError, match=r"line \d+: link 'link2' has a negative mass, -0.5 kg"):
         load_robot(_write(tmp_path, text))
 
 
