@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from pathtrack import paths
+from pathtrack._config import Table, is_number, table_of
 from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import ConfigError, PathtrackError
 from pathtrack.paths.base import PathCoordinates
@@ -173,43 +174,29 @@ def experiment_from_dict(
     tables: Mapping[str, Any], *, name: str = "experiment", source: Path | None = None
 ) -> Experiment:
     """Build an :class:`Experiment` from already parsed tables (see :func:`load_experiment`)."""
-    _check_keys(tables, "experiment", {"name", "robot", "path", "start", "planner", "controller",
-                                       "plant", "initial", "run"})
-    robot_table = dict(_table(tables, "robot", required=True))
-    _check_keys(robot_table, "robot", {"name", "urdf", "tool_frame", "torque_limits",
-                                       "friction", "locked_joints", "keep_default_locks",
-                                       "package_dirs"})
+    Table(tables, "experiment", {"name", "robot", "path", "start", "planner", "controller",
+                                 "plant", "initial", "run"})
+    if "name" in tables and not isinstance(tables["name"], str):
+        raise ConfigError(f"name: expected a string, got {tables['name']!r}")
+    robot_table = table_of(tables, "robot", _ROBOT_KEYS, required=True)
+    path_table = table_of(tables, "path", None, required=True)
     try:
         robot = _build_robot(robot_table, None if source is None else Path(source).parent)
-        coords = build_path(_table(tables, "path", required=True))
+        coords = build_path(path_table.values)
     except PathtrackError as exc:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"{exc}") from exc
-    start = _table(tables, "start")
-    _check_keys(start, "start", {"q"})
+    start = table_of(tables, "start", {"q"})
     if "q" in start:
-        q = start["q"]
-        if not (isinstance(q, list) and all(isinstance(v, int | float)
-                                            and not isinstance(v, bool) for v in q)):
-            raise ConfigError(f"start.q: expected a list of {robot.nq} numbers (the "
-                              f"configuration), got {q!r}")
+        q = start.numbers("q", robot.nq, what=" (the configuration)")
         try:
             q_start = robot.check_configuration(q)
         except PathtrackError as exc:
             raise ConfigError(f"start.q: {exc}") from exc
     else:
         q_start = robot.neutral()
-    planner_table = _table(tables, "planner")
-    _check_keys(planner_table, "planner", {f.name for f in dataclasses.fields(PlannerSettings)})
-    if "uncertainty" in planner_table:
-        planner_table["uncertainty"] = build_uncertainty(_table(planner_table, "uncertainty",
-                                                                where="planner.uncertainty"))
-        try:
-            planner_table["uncertainty"].check(robot)
-        except PathtrackError as exc:
-            raise ConfigError(f"[planner.uncertainty]: {exc}") from exc
-    planner = PlannerSettings(**planner_table)
+    planner = _planner_settings(table_of(tables, "planner", _PLANNER_KEYS), robot)
     return Experiment(
         name=str(tables.get("name", name)),
         robot=robot,
@@ -221,111 +208,184 @@ def experiment_from_dict(
     )
 
 
-def _build_robot(table: Mapping[str, Any], folder: Path | None = None) -> RobotModel:
+_ROBOT_KEYS = {"name", "urdf", "tool_frame", "torque_limits", "friction", "locked_joints",
+               "keep_default_locks", "package_dirs"}
+_PLANNER_KEYS = {f.name for f in dataclasses.fields(PlannerSettings)}
+
+
+def _planner_settings(table: Table, robot: RobotModel) -> PlannerSettings:
+    """The planner settings of a ``[planner]`` table, every field checked."""
+    uncertainty = None
+    if "uncertainty" in table:
+        uncertainty = build_uncertainty(table.table("uncertainty", None).values)
+        try:
+            uncertainty.check(robot)
+        except PathtrackError as exc:
+            raise ConfigError(f"planner.uncertainty: {exc}") from exc
+    return PlannerSettings(
+        grid_points=table.integer("grid_points", 1000, low=2, high=MAX_GRID_POINTS),
+        sd_start=table.number("sd_start", 0.0, low=0.0, what="a path velocity"),
+        sd_end=table.number("sd_end", 0.0, low=0.0, what="a path velocity"),
+        torque_scale=table.number("torque_scale", 1.0, low=0.0, high=1.0, low_open=True,
+                                  what="a fraction of the torque limits"),
+        velocity_limits=table.boolean("velocity_limits", True,
+                                      " (true: the URDF's velocity limits, false: none)"),
+        uncertainty=uncertainty)
+
+
+def _build_robot(table: Table, folder: Path | None = None) -> RobotModel:
     """The robot of a ``[robot]`` table; a relative ``urdf`` (and ``package_dirs``) is
     resolved against ``folder``, the experiment file's, when it exists there."""
     if ("name" in table) == ("urdf" in table):
-        raise ConfigError("[robot] needs exactly one of 'name' (a robot name) or 'urdf' (a path)")
-    source = table.get("name") or table["urdf"]
-    if not isinstance(source, str):
-        raise ConfigError(f"[robot] {'name' if 'name' in table else 'urdf'} must be a string, "
-                          f"got {source!r}")
-    if "urdf" in table and folder is not None and not Path(source).is_absolute():
+        raise ConfigError("robot: give exactly one of name (a robot name, e.g. \"ur5\") or "
+                          "urdf (the path of a URDF file)")
+    key = "name" if "name" in table else "urdf"
+    source = table.string(key, "")
+    if key == "urdf" and folder is not None and not Path(source).is_absolute():
         source = str(folder / source)  # beside the experiment file, not the current folder
-    limits = table.get("torque_limits")
-    keep_default_locks = table.get("keep_default_locks", True)
-    if not isinstance(keep_default_locks, bool):
-        raise ConfigError(f"[robot] keep_default_locks must be true or false (false: lock "
-                          f"exactly locked_joints), got {keep_default_locks!r}")
+    limits = table.values.get("torque_limits")
+    if limits is not None and not _is_torque_limits(limits):
+        raise table.fail("torque_limits", "a list of numbers (|tau| per joint), a list of "
+                                          "[lower, upper] pairs, or a table joint = limit")
+    locked = table.values.get("locked_joints")
+    if locked is not None and not (
+            (isinstance(locked, list) and all(isinstance(v, str) for v in locked))
+            or (isinstance(locked, Mapping) and all(_is_num(v) for v in locked.values()))):
+        raise table.fail("locked_joints", "a list of joint names, or a table joint = value")
+    tool_frame = table.string("tool_frame", "") or None
     return load_robot(
         source,
-        tool_frame=table.get("tool_frame"),
+        tool_frame=tool_frame,
         torque_limits=limits,
-        friction=table.get("friction"),
-        locked_joints=table.get("locked_joints"),
-        keep_default_locks=keep_default_locks,
-        package_dirs=table.get("package_dirs", ()),
+        friction=table.gain("friction", None) if "friction" in table else None,
+        locked_joints=locked,
+        keep_default_locks=table.boolean("keep_default_locks", True,
+                                         " (false: lock exactly locked_joints)"),
+        package_dirs=table.strings("package_dirs"),
     )
 
 
+def _is_num(value: object) -> bool:
+    return is_number(value) and math.isfinite(value)  # type: ignore[arg-type]
+
+
+def _is_torque_limits(value: object) -> bool:
+    """A list of numbers, a list of number pairs, or a mapping to either."""
+    def limit(v: object) -> bool:
+        return _is_num(v) or (isinstance(v, list) and len(v) == 2 and all(map(_is_num, v)))
+
+    if isinstance(value, Mapping):
+        return all(limit(v) for v in value.values())
+    return isinstance(value, list) and bool(value) and (
+        all(map(_is_num, value)) or all(isinstance(v, list) and limit(v) for v in value))
+
+
 # ------------------------------------------------------------------------ paths
-def build_path(table: Mapping[str, Any]) -> PathCoordinates:
+def build_path(table: Mapping[str, Any], where: str = "path") -> PathCoordinates:
     """Build path coordinates from a ``[path]`` table: ``type`` plus the class's arguments.
 
     Nested systems (``pose``, ``heading``) take a ``position`` table of their own.
+    ``where`` is the table's TOML path, for the messages.
     """
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{where}: expected a table ([{where}]), got {table!r}")
     table = dict(table)
     kind = table.pop("type", None)
-    if kind not in PATH_TYPES:
-        raise ConfigError(f"[path] type {kind!r} unknown; types: {sorted(PATH_TYPES)}")
-    return PATH_TYPES[kind](table)
+    if not isinstance(kind, str) or kind not in PATH_TYPES:
+        raise ConfigError(f"{where}.type: expected one of {sorted(PATH_TYPES)}, got {kind!r}")
+    return PATH_TYPES[kind](table, where)
 
 
-def _constructor(cls: type) -> Callable[[dict[str, Any]], PathCoordinates]:
-    def build(table: dict[str, Any]) -> PathCoordinates:
+def _array(value: Any, where: str, expected: str) -> FloatArray:
+    """``value`` as an array of finite floats (a number or a rectangular nested list)."""
+    if isinstance(value, bool) or not (is_number(value) or isinstance(value, list)):
+        raise ConfigError(f"{where}: expected {expected}, got {value!r}")
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):  # strings, ragged or mixed lists
+        raise ConfigError(f"{where}: expected {expected}, got {value!r}") from None
+    if array.size == 0 or not np.all(np.isfinite(array)):
+        raise ConfigError(f"{where}: expected {expected}, got {value!r}")
+    return array
+
+
+def _constructor(cls: type) -> Callable[[dict[str, Any], str], PathCoordinates]:
+    def build(table: dict[str, Any], where: str) -> PathCoordinates:
         signature = inspect.signature(cls)
         accepted = set(signature.parameters)
         unknown = set(table) - accepted
         if unknown:
-            raise ConfigError(
-                f"[path] of type {cls.__name__}: unknown keys {sorted(unknown)}; "
-                f"accepted: {sorted(accepted)}"
-            )
+            raise ConfigError(f"{where}: unknown keys {sorted(unknown)} for type "
+                              f"{cls.__name__}; accepted: {sorted(accepted)}")
+        kwargs = {}
         for key, value in table.items():
-            if isinstance(value, str):  # no path argument is text: "0.1" is a typo, not 0.1
-                raise ConfigError(f"path.{key}: expected a number, a list of numbers or "
-                                  f"true/false, got the string {value!r}")
-        kwargs = {k: _tuple_if_pair(k, v) for k, v in table.items()}
+            # no path argument is text: "0.1" is a typo, not 0.1
+            if isinstance(value, bool):
+                kwargs[key] = value
+                continue
+            array = _array(value, f"{where}.{key}", "a finite number, a list of numbers or "
+                                                    "true/false")
+            if key == "s_range":
+                if array.shape != (2,):
+                    raise ConfigError(f"{where}.s_range: expected [s0, sf], got {value!r}")
+                kwargs[key] = (float(array[0]), float(array[1]))
+            else:
+                kwargs[key] = float(array) if array.ndim == 0 else array
         try:
             return cls(**kwargs)
-        except TypeError as exc:
-            raise ConfigError(f"[path] of type {cls.__name__}: {exc}") from exc
+        except TypeError as exc:  # a missing argument: the signature says which
+            raise ConfigError(f"{where} of type {cls.__name__}: {exc}") from exc
 
     return build
 
 
-def _tuple_if_pair(key: str, value: Any) -> Any:
-    if key == "s_range":
-        return tuple(float(v) for v in value)
-    if isinstance(value, list):
-        return np.asarray(value, dtype=float)
-    return value
-
-
-def _nested(cls_name: str, build_orientation: Callable[[Any], Any]) -> Callable[..., Any]:
-    def build(table: dict[str, Any]) -> PathCoordinates:
+def _nested(cls_name: str,
+            build_orientation: Callable[[Any, str], Any]) -> Callable[..., PathCoordinates]:
+    def build(table: dict[str, Any], where: str) -> PathCoordinates:
         cls = getattr(paths, cls_name)
-        if "position" not in table:
-            raise ConfigError(f"[path] of type {cls_name} needs a [path.position] table")
-        position = build_path(table.pop("position"))
-        keys = set(table)
         key = "orientation" if cls_name == "PoseCoordinates" else "heading"
-        if keys != {key}:
-            raise ConfigError(f"[path] of type {cls_name} takes 'position' and '{key}', "
-                              f"got {sorted(keys | {'position'})}")
-        return cls(position, build_orientation(table[key]))
+        if set(table) != {"position", key}:
+            raise ConfigError(f"{where} of type {cls_name} takes a [{where}.position] table "
+                              f"and '{key}', got {sorted(table)}")
+        position = build_path(table["position"], f"{where}.position")
+        return cls(position, build_orientation(table[key], f"{where}.{key}"))
 
     return build
 
 
-def _orientation(value: Any) -> Any:
+def _orientation(value: Any, where: str) -> Any:
     if isinstance(value, Mapping) and "s_keys" in value:
-        rotations = np.asarray(value["rotations"], dtype=float)
-        return paths.KeyOrientations(np.asarray(value["s_keys"], dtype=float), rotations)
-    if isinstance(value, Mapping) and "rpy" in value:
+        keys = Table(value, where, {"s_keys", "rotations"})
+        if "rotations" not in keys:
+            raise ConfigError(f"{where}: s_keys needs rotations (one 3x3 matrix per key)")
+        return paths.KeyOrientations(
+            _array(keys.values["s_keys"], f"{where}.s_keys", "a list of path positions"),
+            _array(keys.values["rotations"], f"{where}.rotations", "a list of 3x3 matrices"))
+    if isinstance(value, Mapping):
         import pinocchio as pin
 
-        return paths.ConstantOrientation(pin.rpy.rpyToMatrix(*map(float, value["rpy"])))
-    return paths.ConstantOrientation(np.asarray(value, dtype=float))
+        keys = Table(value, where, {"rpy"})
+        if "rpy" not in keys:
+            raise ConfigError(f"{where}: expected {{rpy = [r, p, y]}}, {{s_keys, rotations}} "
+                              "or a 3x3 matrix")
+        rpy = keys.numbers("rpy", 3)
+        return paths.ConstantOrientation(pin.rpy.rpyToMatrix(*rpy))
+    return paths.ConstantOrientation(_array(value, where, "a 3x3 rotation matrix, "
+                                                          "{rpy = [r, p, y]} or "
+                                                          "{s_keys, rotations}"))
 
 
-def _heading(value: Any) -> Any:
+def _heading(value: Any, where: str) -> Any:
     if isinstance(value, Mapping):
-        return (np.asarray(value["s_keys"], dtype=float), np.asarray(value["angles"], dtype=float))
-    return float(value)
+        keys = Table(value, where, {"s_keys", "angles"})
+        if set(keys.values) != {"s_keys", "angles"}:
+            raise ConfigError(f"{where}: expected an angle, or s_keys and angles")
+        return (_array(keys.values["s_keys"], f"{where}.s_keys", "a list of path positions"),
+                _array(keys.values["angles"], f"{where}.angles", "a list of angles [rad]"))
+    return float(_array(value, where, "an angle [rad], or {s_keys, angles}"))
 
 
-PATH_TYPES: dict[str, Callable[[dict[str, Any]], PathCoordinates]] = {
+PATH_TYPES: dict[str, Callable[[dict[str, Any], str], PathCoordinates]] = {
     "polar": _constructor(paths.PolarCircle),
     "cylindrical": _constructor(paths.CylindricalCircle),
     "spherical": _constructor(paths.SphericalCircle),
@@ -355,57 +415,28 @@ def build_uncertainty(table: Mapping[str, Any]) -> UncertaintySet:
     Raises:
         ConfigError: Unknown key, a value of the wrong kind, or an invalid set.
     """
-    where = "[planner.uncertainty]"
-    _check_keys(table, "planner.uncertainty", set(UNCERTAINTY_KEYS))
+    where = "planner.uncertainty"
+    values = Table(table, where, set(UNCERTAINTY_KEYS))
     kwargs: dict[str, Any] = {}
     for key, size in (("mass_scale", 2), ("payload", 2), ("payload_offset", 3)):
-        if key in table:
-            kwargs[key] = _numbers(table[key], size, f"{where} {key}", UNCERTAINTY_KEYS[key])
-    if "link_mass_scale" in table:
-        value = table["link_mass_scale"]
-        what = f"{where} link_mass_scale"
-        if not isinstance(value, list) or not value:
-            raise ConfigError(f"{what} must be {UNCERTAINTY_KEYS['link_mass_scale']}, "
-                              f"got {value!r}")
-        kwargs["link_mass_scale"] = tuple(
-            _numbers(pair, 2, f"{what}[{j}]", "a pair [lo, hi] of mass factors [-]")
-            for j, pair in enumerate(value)
-        )
+        if key in values:
+            kwargs[key] = values.numbers(key, size, what=f" ({UNCERTAINTY_KEYS[key]})")
+    if "link_mass_scale" in values:
+        value = values.values["link_mass_scale"]
+        if not (isinstance(value, list) and value):
+            raise values.fail("link_mass_scale", UNCERTAINTY_KEYS["link_mass_scale"])
+        for j, pair in enumerate(value):
+            if not (isinstance(pair, list) and len(pair) == 2 and all(map(_is_num, pair))):
+                raise ConfigError(f"{where}.link_mass_scale[{j}]: expected a pair [lo, hi] of "
+                                  f"mass factors [-], got {pair!r}")
+        kwargs["link_mass_scale"] = tuple((float(a), float(b)) for a, b in value)
     try:
         return UncertaintySet(**kwargs)
     except PathtrackError as exc:
         raise ConfigError(f"{where}: {exc}") from exc
 
 
-def _numbers(value: Any, size: int, what: str, expected: str) -> tuple[float, ...]:
-    is_number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)  # noqa: E731
-    if not (isinstance(value, list) and len(value) == size and all(map(is_number, value))):
-        raise ConfigError(f"{what} must be {expected} ({size} numbers), got {value!r}")
-    return tuple(float(v) for v in value)
-
-
 # ---------------------------------------------------------------------- helpers
-def _table(
-    tables: Mapping[str, Any], key: str, *, required: bool = False, where: str | None = None
-) -> dict[str, Any]:
-    if key not in tables:
-        if required:
-            raise ConfigError(f"experiment needs a [{where or key}] table")
-        return {}
-    value = tables[key]
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"[{where or key}] must be a table, got {type(value).__name__}")
-    return dict(value)
-
-
-def _check_keys(table: Mapping[str, Any], where: str, accepted: set[str]) -> None:
-    unknown = set(table) - accepted
-    if unknown:
-        raise ConfigError(
-            f"[{where}]: unknown keys {sorted(unknown)}; accepted: {sorted(accepted)}"
-        )
-
-
 def _jsonable(value: Any) -> Any:
     if isinstance(value, Mapping):
         return {k: _jsonable(v) for k, v in value.items()}

@@ -15,6 +15,9 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from pathtrack._config import Table
+from pathtrack._config import is_integer as _is_integer
+from pathtrack._config import is_number as _is_number
 from pathtrack.control.base import Controller, PlantState
 from pathtrack.control.computed_torque import ComputedTorqueController
 from pathtrack.control.estimation import CorrectionSettings
@@ -56,17 +59,6 @@ class ControllerKind(enum.Enum):
     PROPOSED = "proposed"
     CONVENTIONAL = "conventional"
     TIME_SCALING = "time_scaling"
-
-
-def _is_number(value: object) -> bool:
-    """True for an int or a float (also NumPy's), not for a bool."""
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_))
-
-
-def _is_integer(value: object) -> bool:
-    """True for an int (also NumPy's), not for a bool."""
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -426,100 +418,17 @@ MAX_DT = 0.1
 _RUN_KEYS = {"dt", "t_max", "seed", "case"}
 
 
-class _Table:
-    """One table of an experiment file, read key by key; a bad value is a ConfigError naming it."""
-
-    def __init__(self, value: object, name: str, keys: set[str]) -> None:
-        if value is None:
-            value = {}
-        if not isinstance(value, Mapping):
-            raise ConfigError(f"[{name}] must be a table, got {type(value).__name__}")
-        unknown = set(value) - keys
-        if unknown:
-            raise ConfigError(f"[{name}]: unknown keys {sorted(unknown)}; accepted: {sorted(keys)}")
-        self.values: dict[str, object] = dict(value)
-        self.name = name
-
-    def __contains__(self, key: str) -> bool:
-        return key in self.values
-
-    def fail(self, key: str, expected: str) -> ConfigError:
-        """Return the error of a bad value of ``key``."""
-        return ConfigError(f"[{self.name}] {key} must be {expected}, got {self.values[key]!r}")
-
-    def number(self, key: str, default: float) -> float:
-        """Return a finite number (an int or a float, not a bool)."""
-        value = self.values.get(key, default)
-        if not (_is_number(value) and math.isfinite(value)):  # type: ignore[arg-type]
-            raise self.fail(key, "a finite number")
-        return float(value)  # type: ignore[arg-type]
-
-    def integer(self, key: str, default: int) -> int:
-        """Return an int (not a bool)."""
-        value = self.values.get(key, default)
-        if not _is_integer(value):
-            raise self.fail(key, "an integer")
-        return int(value)  # type: ignore[call-overload]
-
-    def boolean(self, key: str, default: bool) -> bool:
-        """Return ``true`` or ``false``."""
-        value = self.values.get(key, default)
-        if not isinstance(value, bool):
-            raise self.fail(key, "true or false")
-        return value
-
-    def string(self, key: str, default: str) -> str:
-        """Return a string."""
-        value = self.values.get(key, default)
-        if not isinstance(value, str):
-            raise self.fail(key, "a string")
-        return value
-
-    def strings(self, key: str) -> list[str]:
-        """Return a list of strings (empty if the key is absent)."""
-        value = self.values.get(key, [])
-        if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
-            raise self.fail(key, "a list of strings")
-        return list(value)
-
-    def numbers(self, key: str, size: int | None = None,
-                default: Sequence[float] = ()) -> tuple[float, ...]:
-        """Return a list of finite numbers, of ``size`` entries if given."""
-        value = self.values.get(key, list(default))
-        if not (isinstance(value, list) and (size is None or len(value) == size)
-                and all(_is_number(v) and math.isfinite(v) for v in value)):
-            count = f"{size} " if size is not None else ""
-            raise self.fail(key, f"a list of {count}finite numbers")
-        return tuple(float(v) for v in value)
-
-    def gain(self, key: str, default: float | npt.ArrayLike) -> float | npt.NDArray[np.float64]:
-        """Return a gain: a number, a list of numbers (a diagonal) or a list of rows."""
-        if key not in self.values:
-            return default  # type: ignore[return-value]
-        value = self.values[key]
-        if _is_number(value):
-            return float(value)  # type: ignore[arg-type]
-        rows = value if isinstance(value, list) and value else None
-        if rows is not None and all(_is_number(v) for v in rows):
-            return np.asarray(rows, dtype=float)
-        if rows is not None and all(isinstance(r, list) and len(r) == len(rows)
-                                    and all(_is_number(v) for v in r) for r in rows):
-            return np.asarray(rows, dtype=float)
-        raise self.fail(key, "a number, a list of numbers (the diagonal) or a square list of "
-                             "rows (a matrix)")
-
-
 def _correction_settings(value: object) -> CorrectionSettings:
     """Return the correction of ``[controller] correction``: a bool or a table of fields."""
     if isinstance(value, bool):
         return CorrectionSettings(enabled=value)
     where = "controller.correction"
     if not isinstance(value, Mapping):
-        raise ConfigError(f"[controller] correction must be true, false or a "
-                          f"[{where}] table, got {value!r}")
+        raise ConfigError(f"controller.correction: expected true, false or a [{where}] "
+                          f"table, got {value!r}")
     defaults = CorrectionSettings()
     names = {f.name for f in dataclasses.fields(CorrectionSettings)}
-    table = _Table(value, where, names)
+    table = Table(value, where, names)
     kwargs: dict[str, object] = {}
     for name in table.values:
         default = getattr(defaults, name)
@@ -532,10 +441,10 @@ def _correction_settings(value: object) -> CorrectionSettings:
     try:
         return CorrectionSettings(**kwargs)  # type: ignore[arg-type]
     except PathtrackError as exc:
-        raise ConfigError(f"[{where}]: {exc}") from exc
+        raise ConfigError(f"{where}: {exc}") from exc
 
 
-def _plant_friction(plant: _Table, nv: int, robot: RobotModel | None) -> JointFriction | None:
+def _plant_friction(plant: Table, nv: int, robot: RobotModel | None) -> JointFriction | None:
     """Return the friction of a ``[plant]`` table (see :func:`specs_from_tables`)."""
     choice = plant.string("friction", "default") if "friction" in plant else None
     if choice not in (None, "default"):
@@ -546,73 +455,74 @@ def _plant_friction(plant: _Table, nv: int, robot: RobotModel | None) -> JointFr
                                    ("paper_friction = true", paper),
                                    ("friction_coulomb / friction_viscous", explicit)) if on]
     if len(given) > 1:
-        raise ConfigError(f"[plant]: give one friction, got {' and '.join(given)}")
+        raise ConfigError(f"plant: give one friction, got {' and '.join(given)}")
 
     def robot_default() -> JointFriction:
         if robot is None:
-            raise ConfigError("[plant]: the robot's default friction needs the robot; pass "
+            raise ConfigError("plant.friction: the robot's default friction needs the robot; pass "
                               "robot= to specs_from_tables")
         try:
             return default_friction(robot)
         except PathtrackError as exc:
-            raise ConfigError(f"[plant] friction: {exc}") from exc
+            raise ConfigError(f"plant.friction: {exc}") from exc
 
     friction = None
     if choice is not None:
         friction = robot_default()
     elif paper:
         if nv != PAPER_FRICTION_PLANAR2.nv:
-            raise ConfigError(f"[plant] paper_friction is planar2's friction (2 joints) but the "
+            raise ConfigError(f"plant.paper_friction: planar2's friction (2 joints) but the "
                               f"robot has nv = {nv}; use friction = \"default\" or "
                               f"friction_coulomb / friction_viscous")
         friction = PAPER_FRICTION_PLANAR2
     elif explicit:
         zeros = (0.0,) * nv
-        coulomb = plant.numbers("friction_coulomb", nv, zeros)
-        viscous = plant.numbers("friction_viscous", nv, zeros)
+        coulomb = plant.numbers("friction_coulomb", nv, zeros, low=0.0, what=" [N m]")
+        viscous = plant.numbers("friction_viscous", nv, zeros, low=0.0, what=" [N m s/rad]")
         try:
             friction = JointFriction(coulomb=coulomb, viscous=viscous)
         except PathtrackError as exc:
-            raise ConfigError(f"[plant]: {exc}") from exc
+            raise ConfigError(f"plant: {exc}") from exc
     if "friction_scale" in plant:
-        scale = plant.number("friction_scale", 1.0)
-        if scale < 0:
-            raise plant.fail("friction_scale", "a number >= 0")
+        scale = plant.number("friction_scale", 1.0, low=0.0)
         base = friction if friction is not None else robot_default()
         friction = JointFriction(coulomb=scale * base.coulomb, viscous=scale * base.viscous,
                                  smoothing=base.smoothing)
     return friction
 
 
-def _plant_settings(plant: _Table, nv: int, robot: RobotModel | None) -> PlantSettings:
+def _plant_settings(plant: Table, nv: int, robot: RobotModel | None) -> PlantSettings:
     """Return the plant of a ``[plant]`` table (see :func:`specs_from_tables`)."""
     friction = _plant_friction(plant, nv, robot)
     noise = None
     if "torque_noise_std" in plant:
-        std = plant.numbers("torque_noise_std", nv)
+        std = plant.numbers("torque_noise_std", nv, low=0.0, what=" [N m]")
         try:
             noise = TorqueNoise(std=np.asarray(std))
         except PathtrackError as exc:
-            raise ConfigError(f"[plant] torque_noise_std: {exc}") from exc
+            raise ConfigError(f"plant.torque_noise_std: {exc}") from exc
     link_errors = None
     bounds = [key for key in ("link_errors_mass", "link_errors_com", "link_errors_inertia")
               if key in plant]
     if "link_errors_seed" in plant:
         defaults = LinkErrors(seed=0)
         kwargs = {key.removeprefix("link_errors_"): plant.number(
-            key, getattr(defaults, key.removeprefix("link_errors_"))) for key in bounds}
-        seed = plant.integer("link_errors_seed", 0)
+            key, getattr(defaults, key.removeprefix("link_errors_")), low=0.0,
+            high=None if key == "link_errors_com" else 1.0,
+            high_open=True) for key in bounds}
+        seed = plant.integer("link_errors_seed", 0, low=0)
         try:
             link_errors = LinkErrors(seed=seed, **kwargs)
         except PathtrackError as exc:
-            raise ConfigError(f"[plant] link errors: {exc}") from exc
+            raise ConfigError(f"plant.link_errors_*: {exc}") from exc
     elif bounds:
-        raise ConfigError(f"[plant] {bounds[0]} needs link_errors_seed (an integer >= 0, the "
+        raise ConfigError(f"plant.{bounds[0]} needs plant.link_errors_seed (an integer >= 0, the "
                           f"seed of the random link errors)")
-    mass_scale = plant.number("mass_scale", 1.0)
-    payload = plant.number("payload", 0.0)
-    offset = plant.numbers("payload_offset", 3, (0.0, 0.0, 0.0))
-    substeps = plant.integer("substeps", 4)
+    mass_scale = plant.number("mass_scale", 1.0, low=0.0, low_open=True,
+                              what="a mass factor (1: the model's)")
+    payload = plant.number("payload", 0.0, low=0.0, what="a mass [kg]")
+    offset = plant.numbers("payload_offset", 3, (0.0, 0.0, 0.0), what=" [m]")
+    substeps = plant.integer("substeps", 4, low=1)
     try:
         return PlantSettings(
             disturbances=Disturbances(friction=friction, noise=noise),
@@ -623,7 +533,7 @@ def _plant_settings(plant: _Table, nv: int, robot: RobotModel | None) -> PlantSe
             substeps=substeps,
         )
     except PathtrackError as exc:
-        raise ConfigError(f"[plant]: {exc}") from exc
+        raise ConfigError(f"plant: {exc}") from exc
 
 
 def specs_from_tables(
@@ -653,48 +563,33 @@ def specs_from_tables(
     Raises:
         ConfigError: On an unknown key or a value of the wrong kind (naming the key).
     """
-    controller = _Table(tables.get("controller"), "controller", _CONTROLLER_KEYS)
-    plant = _Table(tables.get("plant"), "plant", _PLANT_KEYS)
-    initial = _Table(tables.get("initial"), "initial", _INITIAL_KEYS)
-    run_table = _Table(tables.get("run"), "run", _RUN_KEYS)
-    try:
-        kinds = [ControllerKind(controller.string("kind", "proposed"))]
-        kinds += [ControllerKind(k) for k in controller.strings("compare")]
-        speed_law = SpeedLaw(controller.string("speed_law", "controllable"))
-    except ValueError as exc:
-        raise ConfigError(
-            f"[controller]: {exc}; controllers: {[k.value for k in ControllerKind]}, "
-            f"speed laws: {[law.value for law in SpeedLaw]}"
-        ) from exc
+    controller = Table(tables.get("controller"), "controller", _CONTROLLER_KEYS)
+    plant = Table(tables.get("plant"), "plant", _PLANT_KEYS)
+    initial = Table(tables.get("initial"), "initial", _INITIAL_KEYS)
+    run_table = Table(tables.get("run"), "run", _RUN_KEYS)
+    names = [k.value for k in ControllerKind]
+    kinds = [ControllerKind(controller.string("kind", "proposed", choices=names))]
+    kinds += [ControllerKind(k) for k in controller.strings("compare", choices=names)]
+    speed_law = SpeedLaw(controller.string("speed_law", "controllable",
+                                           choices=[law.value for law in SpeedLaw]))
     defaults = DEFAULT_GAINS
     gains = TrackingGains(
         kp=controller.gain("kp", defaults.kp),
         kv=controller.gain("kv", defaults.kv),
         ki=controller.gain("ki", defaults.ki),
-        ks=controller.number("ks", defaults.ks),
+        ks=controller.number("ks", defaults.ks, low=0.0),
     )
-    for name in ("kp", "kv", "ki", "ks"):
-        value = np.atleast_2d(np.asarray(getattr(gains, name), dtype=float))
-        # a negative gain drives the arm away (kp = -1e4 ended 897 mm off the path)
-        symmetric = 0.5 * (value + value.T) if value.shape[0] == value.shape[1] else value
-        lowest = (float(np.min(np.linalg.eigvalsh(symmetric))) if value.shape[0] > 1
-                  else float(np.min(value)))
-        if lowest < 0 or not np.all(np.isfinite(value)):
-            raise ConfigError(f"[controller] {name} must be >= 0 (a matrix: positive "
-                              f"semi-definite), got {controller.values[name]!r}")
     correction = (_correction_settings(controller.values["correction"])
                   if "correction" in controller else CorrectionSettings())
     plant_settings = _plant_settings(plant, nv, robot)
     start = InitialCondition(
         x_offset=initial.numbers("x_offset"),
-        sd=initial.number("sd", 0.0),
+        sd=initial.number("sd", 0.0, low=0.0, what="a path velocity"),
     )
-    dt = run_table.number("dt", 1e-3)
-    if not 0 < dt <= MAX_DT:
-        raise run_table.fail("dt", f"a control period in (0, {MAX_DT:g}] s")
-    t_max = run_table.number("t_max", 0.0) if "t_max" in run_table else None
-    if t_max is not None and not t_max > 0:
-        raise run_table.fail("t_max", "a time limit > 0 s")
+    dt = run_table.number("dt", 1e-3, low=0.0, high=MAX_DT, low_open=True,
+                          what="a control period [s]")
+    t_max = (run_table.number("t_max", 0.0, low=0.0, low_open=True, what="a time limit [s]")
+             if "t_max" in run_table else None)
     return [
         RunSpec(
             case=run_table.string("case", "experiment"),
@@ -707,7 +602,7 @@ def specs_from_tables(
             correction=correction,
             dt=dt,
             t_max=t_max,
-            seed=run_table.integer("seed", 0),
+            seed=run_table.integer("seed", 0, low=0),
         )
         for kind in kinds
     ]

@@ -150,4 +150,5 @@ def test_check_of_experiment_and_sweep_files(tmp_path, capsys):
                    .read_text() + '\n[controller]\nkp = "high"\n')
     assert main(["check", str(bad)]) == 2
     out = capsys.readouterr().out
-    assert "[controller] kp must be" in out and out.strip().endswith("1 error, 0 warnings")
+    assert "bad.toml: error: controller.kp: expected a number >= 0" in out
+    assert out.strip().endswith("1 error, 0 warnings")

@@ -28,18 +28,19 @@ def _write(tmp_path, text):
 
 
 def test_unknown_key_is_named(tmp_path):
-    with pytest.raises(ConfigError, match=r"\[planner\]: unknown keys \['grid'\]"):
+    with pytest.raises(ConfigError, match=r"planner: unknown keys \['grid'\]"):
         load_experiment(_write(tmp_path, PAPER + "[planner]\ngrid = 10\n"))
 
 
 def test_unknown_path_type_lists_the_types(tmp_path):
-    with pytest.raises(ConfigError, match=r"type 'ellipse' unknown; types: \[.*'polar'"):
+    with pytest.raises(ConfigError, match=r"path.type: expected one of \[.*'polar'.*got 'ellipse'"):
         load_experiment(_write(tmp_path, PAPER.replace('"polar"', '"ellipse"')))
 
 
 def test_unknown_path_parameter_lists_the_accepted_ones(tmp_path):
     text = PAPER.replace("radius = 0.1", "radius = 0.1\nradious = 0.2")
-    with pytest.raises(ConfigError, match=r"unknown keys \['radious'\]; accepted: .*'radius'"):
+    with pytest.raises(ConfigError, match=r"unknown keys \['radious'\] for type PolarCircle; "
+                                          r"accepted: .*'radius'"):
         load_experiment(_write(tmp_path, text))
 
 
@@ -68,7 +69,7 @@ def test_robot_table_locks_add_to_the_defaults_unless_told_otherwise(tmp_path):
 
 def test_keep_default_locks_must_be_a_bool(tmp_path):
     text = PAPER.replace("[path]", 'keep_default_locks = "no"\n[path]')
-    with pytest.raises(ConfigError, match=r"\[robot\] keep_default_locks must be true or false"):
+    with pytest.raises(ConfigError, match=r"robot.keep_default_locks: expected true or false"):
         load_experiment(_write(tmp_path, text))
 
 
@@ -76,5 +77,5 @@ def test_planner_velocity_limits_are_on_by_default_and_opt_out(tmp_path):
     assert load_experiment("paper").planner.planner_settings().velocity_limits is True
     off = load_experiment(_write(tmp_path, PAPER + "[planner]\nvelocity_limits = false\n"))
     assert off.planner.planner_settings().velocity_limits is False
-    with pytest.raises(ConfigError, match=r"planner.velocity_limits must be true .* or false"):
+    with pytest.raises(ConfigError, match=r"planner.velocity_limits: expected true or false"):
         load_experiment(_write(tmp_path, PAPER + "[planner]\nvelocity_limits = 2.0\n"))

@@ -193,20 +193,22 @@ def test_toml_partial_table_keeps_the_defaults(tmp_path):
 @pytest.mark.parametrize(
     ("body", "match"),
     [
-        ("mass = [0.8, 1.3]", r"\[planner.uncertainty\]: unknown keys \['mass'\]; accepted: "
+        ("mass = [0.8, 1.3]", r"planner.uncertainty: unknown keys \['mass'\]; accepted: "
                               r"\['link_mass_scale', 'mass_scale', 'payload', 'payload_offset'\]"),
-        ('mass_scale = "0.8..1.3"', r"mass_scale must be a pair \[lo, hi\] .* got '0.8..1.3'"),
-        ("mass_scale = 1.3", r"mass_scale must be a pair \[lo, hi\] .*\(2 numbers\), got 1.3"),
-        ("mass_scale = [0.8, 1.0, 1.3]", r"mass_scale must be a pair"),
-        ("payload = [true, 0.3]", r"payload must be a pair \[lo, hi\] of payload masses \[kg\]"),
-        ("payload_offset = [0.0, 0.1]", r"payload_offset must be .* \(3 numbers\)"),
-        ("link_mass_scale = [0.9, 1.1]", r"link_mass_scale\[0\] must be a pair"),
-        ("link_mass_scale = []", r"link_mass_scale must be one pair \[lo, hi\] .* per joint"),
-        ("link_mass_scale = [[0.9, 1.1], [1.0]]", r"link_mass_scale\[1\] must be a pair"),
-        ("mass_scale = [1.3, 0.8]", r"\[planner.uncertainty\]: .*lo <= hi, got \(1.3, 0.8\)"),
+        ('mass_scale = "0.8..1.3"', r"planner.uncertainty.mass_scale: expected a list of 2 finite "
+                                    r"numbers \(a pair \[lo, hi\] .* got '0.8..1.3'"),
+        ("mass_scale = 1.3", r"mass_scale: expected a list of 2 finite numbers .*, got 1.3"),
+        ("mass_scale = [0.8, 1.0, 1.3]", r"mass_scale: expected a list of 2"),
+        ("payload = [true, 0.3]", r"payload: expected a list of 2 finite numbers \(a pair "
+                                  r"\[lo, hi\] of payload masses \[kg\]\)"),
+        ("payload_offset = [0.0, 0.1]", r"payload_offset: expected a list of 3 finite numbers"),
+        ("link_mass_scale = [0.9, 1.1]", r"link_mass_scale\[0\]: expected a pair"),
+        ("link_mass_scale = []", r"link_mass_scale: expected one pair \[lo, hi\] .* per joint"),
+        ("link_mass_scale = [[0.9, 1.1], [1.0]]", r"link_mass_scale\[1\]: expected a pair"),
+        ("mass_scale = [1.3, 0.8]", r"planner.uncertainty: .*lo <= hi, got \(1.3, 0.8\)"),
         ("payload = [-0.1, 0.3]", r"payload must be >= 0 kg"),
         ("link_mass_scale = [[0.9, 1.1], [0.9, 1.1], [0.9, 1.1]]",
-         r"\[planner.uncertainty\]: .*3 intervals but robot 'planar2' has 2 joints"),
+         r"planner.uncertainty: .*3 intervals but robot 'planar2' has 2 joints"),
     ],
 )
 def test_toml_errors_name_the_key(tmp_path, body, match):
@@ -216,5 +218,6 @@ def test_toml_errors_name_the_key(tmp_path, body, match):
 
 def test_toml_uncertainty_must_be_a_table(tmp_path):
     text = PAPER.replace("grid_points = 200", "grid_points = 200\nuncertainty = 1.3")
-    with pytest.raises(ConfigError, match=r"\[planner.uncertainty\] must be a table, got float"):
+    with pytest.raises(ConfigError, match=r"planner.uncertainty: expected a table "
+                                          r"\(\[planner.uncertainty\]\), got float"):
         load_experiment(_write(tmp_path, text))
