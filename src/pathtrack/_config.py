@@ -6,8 +6,12 @@ that it is finite and within its range, and reports a bad one by its TOML path::
     planner.grid_points: expected an integer from 2 to 200000, got '1000'
 
 The accessors never convert: ``"0.1"`` is not a number and ``2.5`` is not an integer.
-Plain Python with no dependency: importing it costs nothing (pydantic would add about
-0.2 s to every command, and its messages would need rewriting to read like these).
+
+Plain Python with no dependency (2 ms of import on top of NumPy). pydantic 2.13 was
+measured as the alternative: 114 ms to import and 35 ms to build the first model
+class, on every command; in strict mode its message for ``grid_points = "1000"`` is
+four lines ending in a URL, "Input should be a valid integer", with no range and no
+TOML path (``grid_points``, not ``planner.grid_points``) unless rewritten.
 """
 
 from __future__ import annotations
