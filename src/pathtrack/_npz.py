@@ -47,6 +47,9 @@ def read_archive(
         raw = stream.read()
     where = repr(os.fspath(path))
     errors = (ValueError, OSError, zipfile.BadZipFile, EOFError)
+    if not raw.startswith((b"PK\x03\x04", b"PK\x05\x06", b"\x93NUMPY")):
+        raise error(f"{where} is not a {kind} file: it is not an NPZ archive ({_looks_like(raw)}); "
+                    f"{kind} files are written by {writer}")
     try:
         loaded = np.load(io.BytesIO(raw), allow_pickle=False)
     except errors as exc:
@@ -64,6 +67,10 @@ def read_archive(
             contents = {key: npz[key] for key in npz.files}
     except errors as exc:
         raise error(f"{where} is a damaged NPZ archive: {exc}") from exc
+    found_format = str(contents.get(format_key, contents.get("format", "")))
+    if found_format != format_value and found_format in _KNOWN:
+        raise error(f"{where} is {_KNOWN[found_format]}, not a {kind} file ({kind} files are "
+                    f"written by {writer})")
     if str(contents.get(format_key, "")) != format_value:
         raise error(
             f"{where} is an NPZ archive but not a {kind} file (no {format_key} = "
@@ -77,3 +84,28 @@ def read_archive(
     if missing:
         raise error(f"{where}: {kind} file lacks the fields {missing}")
     return contents
+
+
+#: The formats pathtrack writes, and what they hold (for the message of a file given
+#: where another is expected).
+_KNOWN = {
+    "pathtrack.PathProfile": "a plan's profile (saved by `pathtrack plan --save` or "
+                             "PathProfile.save)",
+    "pathtrack.rollout": "a closed-loop run (saved by --save-runs or Rollout.save)",
+}
+
+
+def _looks_like(raw: bytes) -> str:
+    """What a file that is not an NPZ archive looks like, for the message."""
+    head = raw[:64].lstrip()
+    if not raw:
+        return "it is empty"
+    if head[:1] in (b"{", b"["):
+        return "it looks like JSON, e.g. from --json"
+    if head.startswith(b"<"):
+        return "it looks like HTML or XML"
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError:
+        return "its first bytes are not an NPZ's"
+    return "it is text"

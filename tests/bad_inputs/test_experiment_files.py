@@ -214,3 +214,19 @@ def test_a_relative_urdf_is_resolved_beside_the_experiment_file(tmp_path, capsys
     monkeypatch.chdir(tmp_path)  # not the experiment's folder
     assert main(["plan", str(experiment)]) == 0
     assert "minimum time" in capsys.readouterr().out
+
+
+def test_a_line_beside_the_base_says_how_many_grid_points_it_needs(tmp_path, capsys):
+    """The elbow folds near planar2's base: the torque varies too fast between 1000 nodes
+    (it said "PathInequalities.lower is greater than upper at node 95"). The grid the
+    message suggests plans."""
+    path = tmp_path / "line.toml"
+    path.write_text('[robot]\nname = "planar2"\n[path]\ntype = "line"\nstart = [0.3, 0.001]\n'
+                    'end = [-0.3, 0.001]\n[start]\nq = [0.0, 0.5]\n')
+    assert main(["plan", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    match = re.search(r"at s = 0\.29\d+ \(node 49\d\) the torque limits of 'joint1' .* use more "
+                      r"grid points than 1000 \(planner\.grid_points or --grid-points\), about "
+                      r"(\d+)$", err)
+    assert match and len(err.splitlines()) == 1, err
+    assert main(["plan", str(path), "--grid-points", match[1]]) == 0

@@ -185,3 +185,58 @@ def test_an_interrupt_at_any_moment_of_a_demo_leaves_only_complete_files(tmp_pat
             else:
                 run = load_run(path)
                 assert run.rollout.q.shape[0] == run.rollout.t.shape[0] > 100
+
+
+@pytest.mark.parametrize(("content", "says"), [
+    (b'{"duration_s": 0.7588}\n', "not an NPZ archive (it looks like JSON, e.g. from --json)"),
+    (b"", "it is not an NPZ archive (it is empty)"),
+    (b"q,v\n1,2\n", "it is not an NPZ archive (it is text)"),
+    (b"<html></html>", "it is not an NPZ archive (it looks like HTML or XML)"),
+    (b"\x00\x01\x02\xff", "it is not an NPZ archive (its first bytes are not an NPZ's)"),
+    ("plan", "is a plan's profile (saved by `pathtrack plan --save` or PathProfile.save), not "
+             "a pathtrack rollout file"),
+])
+def test_play_says_what_a_file_that_is_not_a_run_is(tmp_path, capsys, content, says):
+    path = tmp_path / "given.npz"
+    if content == "plan":
+        assert main(["plan", "paper", "--grid-points", "50", "--save", str(path)]) == 0
+        capsys.readouterr()
+    else:
+        path.write_bytes(content)
+    assert main(["play", str(path), "--no-browser"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"pathtrack: error: '{path}' "), err
+    assert says in err[0] and "pickle" not in err[0], err
+
+
+def test_interrupts_during_a_block_are_held_and_delivered_after_it():
+    """deferred_signals holds a Ctrl-C that lands in a library that would swallow it
+    (trimesh's import catches BaseException), and raises it when the block ends."""
+    import signal
+
+    from pathtrack._signals import deferred_signals
+
+    swallowed = []
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_signals():
+            try:
+                signal.raise_signal(signal.SIGINT)
+            except BaseException as exc:  # what trimesh does   # noqa: BLE001
+                swallowed.append(exc)
+            swallowed.append("went on")
+    assert swallowed == ["went on"]  # nothing reached the library's except
+
+
+def test_sigterm_ends_a_command_as_ctrl_c_does(capsys, monkeypatch):
+    import signal
+
+    from pathtrack import cli
+
+    def terminated(args):
+        signal.raise_signal(signal.SIGTERM)
+        raise AssertionError("SIGTERM did not stop the command")
+
+    monkeypatch.setattr(cli, "_cmd_info", terminated)
+    assert main(["info"]) == 130
+    assert capsys.readouterr().err.strip() == "pathtrack: interrupted"
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # restored

@@ -33,6 +33,7 @@ profile then keeps every model of the set within its limits
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Mapping
 
@@ -226,10 +227,17 @@ class MinTimePlanner:
             if np.any(lower > upper):
                 i, k = (int(v) for v in np.argwhere(lower > upper)[0])
                 s_i = float(joint_path.s[i])
+                # the margin shrinks as h^2: the grid that would leave half the room
+                need = np.broadcast_to(margin, lower.shape)[i, k] / np.maximum(
+                    torque.upper[i, k] - torque.lower[i, k], 1e-300)
+                suggest = int(math.ceil(settings.grid_points * math.sqrt(4.0 * need) / 100)) * 100
                 raise InfeasiblePathError(
                     f"at s = {s_i:.6g} (node {i}) the torque limits of "
                     f"'{torque.row_names[k]}' leave no room for the curvature of the torque "
-                    "between the grid nodes; use more grid points",
+                    f"between the grid nodes (the joint path bends sharply there, as near a "
+                    f"singular configuration); use more grid "
+                    f"points than {settings.grid_points} (planner.grid_points or "
+                    f"--grid-points), about {max(suggest, 2 * settings.grid_points)}",
                     s=s_i, s_index=i, joint=torque.row_names[k],
                 )
             tightened = dataclasses.replace(torque, lower=lower, upper=upper)
