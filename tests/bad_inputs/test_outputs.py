@@ -240,3 +240,35 @@ def test_sigterm_ends_a_command_as_ctrl_c_does(capsys, monkeypatch):
     assert main(["info"]) == 130
     assert capsys.readouterr().err.strip() == "pathtrack: interrupted"
     assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # restored
+
+
+@pytest.mark.parametrize(("change", "says"), [
+    ("strings", "q holds <U1 values, not numbers"),
+    ("nan", "q is not finite at sample 5 (column 1): nan"),
+    ("inf time", "t is not finite at sample 0: inf"),
+])
+def test_a_run_file_with_bad_arrays_is_refused_not_played(tmp_path, capsys, change, says):
+    """An NPZ whose q holds strings was a traceback; one with NaN q was played into a
+    page of NaNs."""
+    import numpy as np
+
+    out = tmp_path / "runs"
+    assert main(["track", str(_experiment(tmp_path, "fine")), "--save-runs", str(out),
+                 "--quiet"]) == 0
+    (run,) = [p for p in out.glob("*.npz") if p.name != "plan_profile.npz"]
+    arrays = dict(np.load(run, allow_pickle=False))
+    if change == "strings":
+        arrays["q"] = np.full(arrays["q"].shape, "x")
+    elif change == "nan":
+        arrays["q"] = arrays["q"].copy()
+        arrays["q"][5, 1] = np.nan
+    else:
+        arrays["t"] = arrays["t"].copy()
+        arrays["t"][0] = np.inf
+    np.savez(run, **arrays)
+    capsys.readouterr()
+    page = tmp_path / "page.html"
+    assert main(["play", str(run), "--html", str(page)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err
+    assert not page.exists()

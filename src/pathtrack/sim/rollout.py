@@ -210,6 +210,19 @@ class Rollout:
             required=(*_ARRAYS, "finished", "metadata", "diagnostic_names", "diagnostic_values"),
             error=PathtrackError,
         )
+        for name in _ARRAYS:
+            if contents[name].dtype.kind not in "biuf":
+                raise PathtrackError(f"{where}: {name} holds {contents[name].dtype} values, "
+                                     "not numbers; the file is not a rollout Rollout.save "
+                                     "wrote")
+        for name in ("t", "q", "v", "tau_cmd", "tau"):
+            bad = np.argwhere(~np.isfinite(contents[name]))
+            if bad.size:
+                at = tuple(int(i) for i in bad[0])
+                raise PathtrackError(f"{where}: {name} is not finite at sample {at[0]}"
+                                     f"{f' (column {at[1]})' if len(at) > 1 else ''}: "
+                                     f"{contents[name][at]}; a rollout to play or analyse "
+                                     "must be finite")
         names = [str(name) for name in contents["diagnostic_names"]]
         values = contents["diagnostic_values"]
         if values.ndim != 2 or values.shape[1] != len(names):
