@@ -79,6 +79,11 @@ def load_run(path: str | os.PathLike[str],
     metadata = rollout.metadata
     sources = [str(metadata[key]) for key in ("experiment_file", "experiment")
                if metadata.get(key)]
+    allowed = [path.parent.resolve()] + ([Path(experiments_dir).resolve()]
+                                         if experiments_dir is not None else [])
+    if not sources and metadata.get("experiment_tables"):
+        experiment = _embedded_experiment(path, metadata["experiment_tables"], allowed)
+        return _checked(SavedRun(path=path, rollout=rollout, experiment=experiment))
     if not sources:
         raise RunFileError(
             f"{path} names no experiment (its metadata has {sorted(metadata)}, without "
@@ -89,8 +94,6 @@ def load_run(path: str | os.PathLike[str],
         )
     from pathtrack.experiment import EXPERIMENTS_DIR
 
-    allowed = [path.parent.resolve()] + ([Path(experiments_dir).resolve()]
-                                         if experiments_dir is not None else [])
     shipped = EXPERIMENTS_DIR.resolve()
     candidates, refused = [], []
     for source in sources:
@@ -128,13 +131,46 @@ def load_run(path: str | os.PathLike[str],
             f"{path}: its experiment cannot be loaded ({'; '.join(errors) or 'not found'}); "
             "put the experiment file back where it was, or save the run again"
         )
+    return _checked(SavedRun(path=path, rollout=rollout, experiment=experiment))
+
+
+def _checked(saved: SavedRun) -> SavedRun:
+    experiment, rollout = saved.experiment, saved.rollout
     if experiment.robot.nq != rollout.nq:
         raise RunFileError(
-            f"{path} has configurations of size {rollout.nq} but its experiment "
+            f"{saved.path} has configurations of size {rollout.nq} but its experiment "
             f"{experiment.name!r} has robot {experiment.robot.name!r} with nq = "
             f"{experiment.robot.nq}; the experiment file changed since the run was saved"
         )
-    return SavedRun(path=path, rollout=rollout, experiment=experiment)
+    return saved
+
+
+def _embedded_experiment(path: Path, text: str, allowed: list[Path]) -> Experiment:
+    """The experiment a run saved from Python carries (``runs.replay_tables``). A robot
+    given by URDF path is opened only inside the run's folder or ``--experiments DIR``."""
+    import json
+
+    from pathtrack.experiment import experiment_from_dict
+
+    try:
+        tables = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise RunFileError(f"{path}: its experiment_tables are not JSON: {exc}") from exc
+    if not isinstance(tables, dict):
+        raise RunFileError(f"{path}: its experiment_tables are not a table")
+    robot = tables.get("robot")
+    urdf = robot.get("urdf") if isinstance(robot, dict) else None
+    if isinstance(urdf, str):
+        named = Path(urdf).resolve()
+        if not any(folder == named.parent or folder in named.parents for folder in allowed):
+            raise RunFileError(
+                f"{path}: its robot is the URDF {urdf!r}, outside the run's folder; pathtrack "
+                "play opens a URDF only beside the run or under --experiments DIR: pass "
+                "--experiments with the URDF's folder")
+    try:
+        return experiment_from_dict(tables, name=path.stem)
+    except ConfigError as exc:
+        raise RunFileError(f"{path}: its embedded experiment does not load: {exc}") from exc
 
 
 def plan_experiment(experiment: Experiment) -> tuple[PathDynamics, Plan]:
@@ -143,10 +179,10 @@ def plan_experiment(experiment: Experiment) -> tuple[PathDynamics, Plan]:
     from pathtrack.planning.planner import MinTimePlanner
 
     dynamics = PathDynamics(experiment.robot, experiment.coords)
-    settings = experiment.planner.planner_settings()
+    settings = experiment.planner
     plan = MinTimePlanner(dynamics, settings).plan(
-        experiment.q_start, sd_start=experiment.planner.sd_start,
-        sd_end=experiment.planner.sd_end)
+        experiment.q_start, sd_start=experiment.sd_start,
+        sd_end=experiment.sd_end)
     return dynamics, plan
 
 

@@ -76,7 +76,8 @@ def read_archive(
             f"{where} is an NPZ archive but not a {kind} file (no {format_key} = "
             f"{format_value!r} entry; its keys: {sorted(contents)})"
         )
-    found = int(contents.get(version_key, -1))
+    # files written before the version key was one name ("version") still load
+    found = int(contents.get(version_key, contents.get("version", -1)))
     if found != version:
         raise error(f"{where} is {kind} format version {found}; this pathtrack reads "
                     f"version {version}")

@@ -112,21 +112,23 @@ def _plan(experiment: Any, grid_points: int | None = None) -> tuple[Any, Any]:
 
     dynamics = PathDynamics(experiment.robot, experiment.coords)
     # every planner setting of the file, [planner.uncertainty] included
-    settings = experiment.planner.planner_settings(grid_points)
+    settings = experiment.planner_settings(grid_points)
     plan = MinTimePlanner(dynamics, settings).plan(
-        experiment.q_start, sd_start=experiment.planner.sd_start,
-        sd_end=experiment.planner.sd_end)
+        experiment.q_start, sd_start=experiment.sd_start,
+        sd_end=experiment.sd_end)
     return dynamics, plan
 
 
 def _write_json(path: str | Path, payload: dict[str, Any]) -> None:
     """Write JSON atomically (a unique temporary file renamed), so nothing saved is
     half-written and concurrent writers leave one whole file."""
+    from pathtrack import __version__
     from pathtrack._files import write_text
 
     path = Path(path)
     if not path.parent.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {"pathtrack_version": __version__, **payload}
     write_text(path, json.dumps(_clean(payload), indent=2) + "\n")
 
 

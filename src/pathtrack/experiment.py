@@ -25,7 +25,7 @@ from pathtrack._config import Table, is_number, table_of
 from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import ConfigError, PathtrackError
 from pathtrack.paths.base import PathCoordinates
-from pathtrack.planning.planner import PlannerSettings as MinTimePlannerSettings
+from pathtrack.planning.planner import PlannerSettings
 from pathtrack.planning.uncertainty import UncertaintySet
 from pathtrack.robot import RobotModel, load_robot
 
@@ -51,65 +51,6 @@ def check_grid_points(value: object, where: str) -> None:
 
 
 @dataclasses.dataclass(frozen=True)
-class PlannerSettings:
-    """Settings of the minimum-time planner.
-
-    Attributes:
-        grid_points: Number of grid intervals N (N + 1 nodes).
-        sd_start: Path velocity at ``s0``, in the path's unit per second.
-        sd_end: Path velocity at ``sf``.
-        torque_scale: Plan with this fraction of the torque limits (a margin
-            for the controller; 1 uses the full limits).
-        velocity_limits: Keep the joint speeds within the URDF's velocity
-            limits (default); ``false`` plans under the torque limits alone.
-        uncertainty: Plan for every model of this set (the
-            ``[planner.uncertainty]`` table), or None for the nominal model.
-    """
-
-    grid_points: int = 1000
-    sd_start: float = 0.0
-    sd_end: float = 0.0
-    torque_scale: float = 1.0
-    velocity_limits: bool = True
-    uncertainty: UncertaintySet | None = None
-
-    def __post_init__(self) -> None:
-        check_grid_points(self.grid_points, "planner.grid_points")
-        for name in ("sd_start", "sd_end", "torque_scale"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and not isinstance(value, bool)
-                    and math.isfinite(value)):
-                raise ConfigError(f"planner.{name}: expected a finite number, got {value!r}")
-        if not 0 < self.torque_scale <= 1:
-            raise ConfigError(f"planner.torque_scale must be in (0, 1], got {self.torque_scale}")
-        if self.sd_start < 0 or self.sd_end < 0:
-            raise ConfigError("planner.sd_start and planner.sd_end must be >= 0")
-        if not isinstance(self.velocity_limits, bool):
-            raise ConfigError(f"planner.velocity_limits must be true (the URDF's limits) or "
-                              f"false (none), got {self.velocity_limits!r}")
-        if self.uncertainty is not None and not isinstance(self.uncertainty, UncertaintySet):
-            raise ConfigError(f"planner.uncertainty must be an UncertaintySet (a "
-                              f"[planner.uncertainty] table), got {self.uncertainty!r}")
-
-    def planner_settings(self, grid_points: int | None = None) -> MinTimePlannerSettings:
-        """Return the :class:`pathtrack.planning.PlannerSettings` these settings describe.
-
-        ``sd_start`` and ``sd_end`` are arguments of ``MinTimePlanner.plan``, not
-        settings: pass them there.
-
-        Args:
-            grid_points: Override of ``grid_points`` (e.g. from the command line).
-        """
-        if grid_points is not None:
-            check_grid_points(grid_points, "--grid-points")
-        return MinTimePlannerSettings(grid_points=grid_points if grid_points is not None
-                                      else self.grid_points,
-                                      torque_scale=self.torque_scale,
-                                      velocity_limits=self.velocity_limits,
-                                      uncertainty=self.uncertainty)
-
-
-@dataclasses.dataclass(frozen=True)
 class Experiment:
     """A parsed experiment file.
 
@@ -119,9 +60,13 @@ class Experiment:
         coords: The path coordinate system.
         q_start: Seed configuration of the inverse kinematics at ``s0``
             (selects the branch, e.g. planar2's elbow), shape ``(nq,)``.
-        planner: Planner settings.
+        planner: The planner settings of ``[planner]`` (the planner's own
+            :class:`~pathtrack.planning.PlannerSettings`).
         tables: The raw tables, for the run settings of later layers.
         source: The file it came from, if any.
+        sd_start: ``[planner] sd_start``, the path velocity at ``s0`` (an argument of
+            :meth:`~pathtrack.planning.MinTimePlanner.plan`, not a setting).
+        sd_end: ``[planner] sd_end``, the path velocity at ``sf``.
     """
 
     name: str
@@ -131,13 +76,26 @@ class Experiment:
     planner: PlannerSettings
     tables: Mapping[str, Any]
     source: Path | None = None
+    sd_start: float = 0.0
+    sd_end: float = 0.0
+
+    def planner_settings(self, grid_points: int | None = None) -> PlannerSettings:
+        """:attr:`planner`, with ``grid_points`` overridden if given (``--grid-points``).
+
+        Raises:
+            ConfigError: If ``grid_points`` is not an integer from 2 to MAX_GRID_POINTS.
+        """
+        if grid_points is None:
+            return self.planner
+        check_grid_points(grid_points, "--grid-points")
+        return dataclasses.replace(self.planner, grid_points=grid_points)
 
     def describe(self) -> dict[str, Any]:
         """Return the robot and the path as JSON-ready values."""
         return {
             "robot": {
                 "name": self.robot.name,
-                "urdf": str(self.robot.urdf_path),
+                "urdf": None if self.robot.urdf_path is None else str(self.robot.urdf_path),
                 "tool_frame": self.robot.tool_frame,
                 "tau_min": self.robot.tau_min.tolist(),
                 "tau_max": self.robot.tau_max.tolist(),
@@ -196,7 +154,10 @@ def experiment_from_dict(
             raise ConfigError(f"start.q: {exc}") from exc
     else:
         q_start = robot.neutral()
-    planner = _planner_settings(table_of(tables, "planner", _PLANNER_KEYS), robot)
+    planner_table = table_of(tables, "planner", _PLANNER_KEYS)
+    planner = _planner_settings(planner_table, robot)
+    sd_start = planner_table.number("sd_start", 0.0, low=0.0, what="a path velocity")
+    sd_end = planner_table.number("sd_end", 0.0, low=0.0, what="a path velocity")
     return Experiment(
         name=str(tables.get("name", name)),
         robot=robot,
@@ -205,12 +166,15 @@ def experiment_from_dict(
         planner=planner,
         tables=tables,
         source=source,
+        sd_start=sd_start,
+        sd_end=sd_end,
     )
 
 
 _ROBOT_KEYS = {"name", "urdf", "tool_frame", "torque_limits", "friction", "locked_joints",
                "keep_default_locks", "package_dirs"}
-_PLANNER_KEYS = {f.name for f in dataclasses.fields(PlannerSettings)}
+_PLANNER_KEYS = {"grid_points", "sd_start", "sd_end", "torque_scale", "velocity_limits",
+                 "uncertainty"}
 
 
 def _planner_settings(table: Table, robot: RobotModel) -> PlannerSettings:
@@ -224,8 +188,6 @@ def _planner_settings(table: Table, robot: RobotModel) -> PlannerSettings:
             raise ConfigError(f"planner.uncertainty: {exc}") from exc
     return PlannerSettings(
         grid_points=table.integer("grid_points", 1000, low=2, high=MAX_GRID_POINTS),
-        sd_start=table.number("sd_start", 0.0, low=0.0, what="a path velocity"),
-        sd_end=table.number("sd_end", 0.0, low=0.0, what="a path velocity"),
         torque_scale=table.number("torque_scale", 1.0, low=0.0, high=1.0, low_open=True,
                                   what="a fraction of the torque limits"),
         velocity_limits=table.boolean("velocity_limits", True,
@@ -385,6 +347,13 @@ def _heading(value: Any, where: str) -> Any:
     return float(_array(value, where, "an angle [rad], or {s_keys, angles}"))
 
 
+_PATH_CLASSES: dict[str, type] = {
+    "polar": paths.PolarCircle, "cylindrical": paths.CylindricalCircle,
+    "spherical": paths.SphericalCircle, "line": paths.StraightLine,
+    "frenet": paths.FrenetCurve, "pose": paths.PoseCoordinates,
+    "heading": paths.HeadingCoordinates,
+}
+
 PATH_TYPES: dict[str, Callable[[dict[str, Any], str], PathCoordinates]] = {
     "polar": _constructor(paths.PolarCircle),
     "cylindrical": _constructor(paths.CylindricalCircle),
@@ -394,6 +363,64 @@ PATH_TYPES: dict[str, Callable[[dict[str, Any], str], PathCoordinates]] = {
     "pose": _nested("PoseCoordinates", _orientation),
     "heading": _nested("HeadingCoordinates", _heading),
 }
+
+
+# ------------------------------------------------------- writing tables back
+def path_table(coords: PathCoordinates) -> dict[str, Any]:
+    """The ``[path]`` table that rebuilds ``coords`` with :func:`build_path`.
+
+    Raises:
+        ConfigError: For a path class no experiment file can name (one of your own).
+    """
+    kinds = {cls: kind for kind, cls in _PATH_CLASSES.items()}
+    kind = kinds.get(type(coords))
+    if kind is None:
+        raise ConfigError(f"a {type(coords).__name__} cannot be written as a [path] table; "
+                          f"types: {sorted(_PATH_CLASSES)}")
+    table: dict[str, Any] = {"type": kind}
+    for key, value in coords.arguments.items():
+        if value is None:
+            continue  # the default
+        if isinstance(value, PathCoordinates):
+            table[key] = path_table(value)
+        elif isinstance(value, paths.ConstantOrientation):
+            table[key] = value.rotation.tolist()
+        elif isinstance(value, paths.KeyOrientations):
+            args = value.arguments
+            table[key] = {"s_keys": np.asarray(args["s_keys"], dtype=float).tolist(),
+                          "rotations": np.asarray(args["rotations"], dtype=float).tolist()}
+        elif key == "heading" and isinstance(value, tuple):
+            table[key] = {"s_keys": np.asarray(value[0], dtype=float).tolist(),
+                          "angles": np.asarray(value[1], dtype=float).tolist()}
+        elif isinstance(value, bool):
+            table[key] = value
+        else:
+            array = np.asarray(value, dtype=float)
+            table[key] = float(array) if array.ndim == 0 else array.tolist()
+    return table
+
+
+def robot_table(robot: RobotModel) -> dict[str, Any]:
+    """The ``[robot]`` table that rebuilds ``robot`` with :func:`load_robot`: its name
+    for a registry robot loaded from its own URDF, else the URDF's absolute path."""
+    from pathtrack.robot.loading import REGISTRY, registry_urdf
+
+    if robot.urdf_path is None:
+        raise ConfigError(f"robot {robot.name!r} was built in code (no URDF): it cannot be "
+                          "written as a [robot] table")
+    named = robot.name in REGISTRY and registry_urdf(robot.name) == robot.urdf_path.resolve()
+    table: dict[str, Any] = ({"name": robot.name} if named
+                             else {"urdf": str(robot.urdf_path.resolve())})
+    table["tool_frame"] = robot.tool_frame
+    table["torque_limits"] = [[float(lo), float(hi)]
+                              for lo, hi in zip(robot.tau_min, robot.tau_max, strict=True)]
+    if np.any(robot.friction):
+        table["friction"] = robot.friction.tolist()
+    table["locked_joints"] = {k: float(v) for k, v in robot.locked_joints.items()}
+    table["keep_default_locks"] = False  # the locks above are all of them
+    if robot.package_dirs:
+        table["package_dirs"] = [str(p) for p in robot.package_dirs]
+    return table
 
 
 # ------------------------------------------------------------------ uncertainty

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import json
 import math
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -197,13 +199,34 @@ class RunResult:
     summary: RunSummary
 
     def to_dict(self) -> dict[str, object]:
-        """Return ``case``, ``controller``, ``gains`` and the summary fields (JSON-ready)."""
+        """Return ``case``, ``controller``, ``gains``, the plant, the initial state,
+        ``dt``, ``seed`` and the summary fields (JSON-ready)."""
         return {
             "case": self.spec.case,
             "controller": self.spec.controller.value,
             "gains": self.spec.gains.as_dict(),
+            "plant": _plain(self.spec.plant),
+            "initial": _plain(self.spec.initial),
+            "dt": self.spec.dt,
+            "seed": self.spec.seed,
             **self.summary.to_dict(),
         }
+
+
+def _plain(value: object) -> object:
+    """A dataclass (nested), array or tuple as JSON-ready dicts, lists and numbers."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if not f.name.startswith("_")}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, enum.Enum):
+        return value.value
+    return value
 
 
 def make_controller(spec: RunSpec, dynamics: PathDynamics, plan: Plan) -> Controller:
@@ -315,8 +338,9 @@ def run(
             plant, controller, start, dt=spec.dt, t_max=t_max,
             rng=np.random.default_rng(spec.seed), progress=progress,
             metadata={"case": spec.case, "controller": spec.controller.value,
-                      "robot": dynamics.robot.name, "urdf": str(dynamics.robot.urdf_path),
-                      "tool_frame": dynamics.robot.tool_frame, **(metadata or {})},
+                      "robot": dynamics.robot.name, "urdf": str(dynamics.robot.urdf_path or ""),
+                      "tool_frame": dynamics.robot.tool_frame,
+                      **replay_tables(dynamics, plan), **(metadata or {})},
         )
     except SimulationDiverged as exc:
         # a run that stops early keeps what it recorded, and says why
@@ -327,6 +351,27 @@ def run(
             partial, metadata={**partial.metadata, "end_reason": f"stopped early: {exc}"})
     summary = summarize(rollout, dynamics.robot, dynamics.coords, dynamics.space)
     return RunResult(spec=spec, rollout=rollout, summary=summary)
+
+
+def replay_tables(dynamics: PathDynamics, plan: Plan) -> dict[str, str]:
+    """``{"experiment_tables": JSON}``: the experiment tables that rebuild a run's robot,
+    path, start and planner (what ``pathtrack play`` reads from a run saved in Python),
+    or ``{}`` for a path class no experiment file can name."""
+    from pathtrack.experiment import path_table, robot_table
+
+    try:
+        tables: dict[str, Any] = {"robot": robot_table(dynamics.robot),
+                                  "path": path_table(dynamics.coords)}
+    except ConfigError:
+        return {}
+    tables["start"] = {"q": [float(v) for v in plan.joint_path.q[0]]}
+    settings = plan.settings
+    if settings is not None:
+        tables["planner"] = {"grid_points": settings.grid_points,
+                             "torque_scale": settings.torque_scale}
+        if isinstance(settings.velocity_limits, bool):
+            tables["planner"]["velocity_limits"] = settings.velocity_limits
+    return {"experiment_tables": json.dumps(tables)}
 
 
 def format_gain(value: float | npt.ArrayLike, *, file_safe: bool = False) -> str:

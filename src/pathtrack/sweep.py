@@ -341,13 +341,13 @@ def _planned(tables: Mapping[str, Any]):
         path_key = key_of(("robot", "path", "start"), settings.grid_points)
         if path_key not in _CACHE:
             dynamics = PathDynamics(experiment.robot, experiment.coords)
-            planner = MinTimePlanner(dynamics, settings.planner_settings())
+            planner = MinTimePlanner(dynamics, settings)
             joint_path = compute_joint_path(dynamics, planner.grid(), experiment.q_start,
                                             planner.ik)
             _CACHE[path_key] = (dynamics, joint_path)
         dynamics, joint_path = _CACHE[path_key]
-        plan = MinTimePlanner(dynamics, settings.planner_settings()).plan_joint_path(
-            joint_path, sd_start=settings.sd_start, sd_end=settings.sd_end)
+        plan = MinTimePlanner(dynamics, settings).plan_joint_path(
+            joint_path, sd_start=experiment.sd_start, sd_end=experiment.sd_end)
         cached = _CACHE[key] = (experiment, dynamics, plan)
         while len(_CACHE) > 32:
             _CACHE.pop(next(iter(_CACHE)))

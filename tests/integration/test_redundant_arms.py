@@ -20,7 +20,7 @@ def redundant(request):
     """``(experiment, dynamics, plan, spec)`` of a shipped redundant-arm experiment."""
     experiment = load_experiment(request.param)
     dynamics = PathDynamics(experiment.robot, experiment.coords)
-    settings = dataclasses.replace(experiment.planner.planner_settings(), velocity_limits=True)
+    settings = dataclasses.replace(experiment.planner, velocity_limits=True)
     plan = MinTimePlanner(dynamics, settings).plan(experiment.q_start)
     spec = runs.specs_from_tables(experiment.tables, experiment.robot.nv,
                                   robot=experiment.robot)[0]

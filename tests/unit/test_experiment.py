@@ -74,8 +74,8 @@ def test_keep_default_locks_must_be_a_bool(tmp_path):
 
 
 def test_planner_velocity_limits_are_on_by_default_and_opt_out(tmp_path):
-    assert load_experiment("paper").planner.planner_settings().velocity_limits is True
+    assert load_experiment("paper").planner.velocity_limits is True
     off = load_experiment(_write(tmp_path, PAPER + "[planner]\nvelocity_limits = false\n"))
-    assert off.planner.planner_settings().velocity_limits is False
+    assert off.planner.velocity_limits is False
     with pytest.raises(ConfigError, match=r"planner.velocity_limits: expected true or false"):
         load_experiment(_write(tmp_path, PAPER + "[planner]\nvelocity_limits = 2.0\n"))

@@ -23,10 +23,11 @@ import numpy.typing as npt
 
 from pathtrack.arrays import FloatArray, as_vector
 from pathtrack.exceptions import PathDomainError
+from pathtrack.paths._arguments import KeepsArguments
 from pathtrack.robot.spaces import OperationalSpace
 
 
-class PathCoordinates(abc.ABC):
+class PathCoordinates(KeepsArguments, abc.ABC):
     """Base class of the path coordinate systems.
 
     Subclasses set, in ``__init__``:

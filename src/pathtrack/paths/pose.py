@@ -36,6 +36,7 @@ import pinocchio as pin
 
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.exceptions import PathDefinitionError, PathDomainError, ShapeError
+from pathtrack.paths._arguments import KeepsArguments
 from pathtrack.paths._checks import as_floats, check_position_system
 from pathtrack.paths._kernels import KernelCoordinates
 from pathtrack.paths._smoothstep import KeySchedule
@@ -48,7 +49,7 @@ ANGLE_MARGIN = 1e-6
 _ZERO3 = frozen(np.zeros(3))
 
 
-class DesiredOrientation(abc.ABC):
+class DesiredOrientation(KeepsArguments, abc.ABC):
     """The desired orientation ``R_d(s)`` along a path and its rates."""
 
     @abc.abstractmethod

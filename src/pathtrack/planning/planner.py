@@ -68,12 +68,25 @@ class Plan:
         timings: Wall-clock seconds of each stage (``joint_path``,
             ``constraints``, ``solve``, ``planning`` = constraints + solve(s);
             robust plans also ``vertex_models``, part of ``constraints``).
+        settings: The planner settings it was planned with (None if unknown).
     """
 
     profile: PathProfile
     joint_path: JointPath
     inequalities: PathInequalities
     timings: Mapping[str, float]
+    settings: PlannerSettings | None = None
+
+    def sample(self, dynamics: PathDynamics, rate_hz: float = 1000.0, *,
+               t: npt.ArrayLike | None = None) -> TorqueSamples:
+        """The trajectory in time: ``q, qd, qdd`` and the torque ``tau`` (Pinocchio's
+        rnea), at ``k / rate_hz`` or at the times ``t`` (in ``[0, duration]``).
+
+        ``dynamics`` is the one the plan was made with (its robot and path); the
+        configuration at each time comes from the inverse kinematics, as the 1 kHz
+        torque check does (:func:`resample_torques`).
+        """
+        return resample_torques(self, dynamics, rate_hz, t=t)
 
     @property
     def duration(self) -> float:
@@ -255,7 +268,7 @@ class MinTimePlanner:
         if settings.uncertainty is not None:
             timings["vertex_models"] = t_models
         return Plan(profile=profile, joint_path=joint_path, inequalities=inequalities,
-                    timings=timings)
+                    timings=timings, settings=settings)
 
     def _torque_models(self) -> tuple[tuple[str, ...], tuple[PathDynamics, ...]]:
         """Labels and path dynamics of the models whose torque rows the plan obeys."""
@@ -408,6 +421,8 @@ class TorqueSamples:
         tau: Inverse dynamics (Pinocchio's rnea), ``(K, nv)``, in [N m].
         peak_ratio: ``max |tau_k| / limit_k`` over samples and joints (the
             limit on the side of the torque's sign).
+        qd: Joint velocities ``q'(s) sd``, ``(K, nv)``, in [rad/s].
+        qdd: Joint accelerations ``q'(s) sdd + q''(s) sd^2``, ``(K, nv)``, in [rad/s^2].
     """
 
     t: FloatArray
@@ -417,10 +432,13 @@ class TorqueSamples:
     q: FloatArray
     tau: FloatArray
     peak_ratio: float
+    qd: FloatArray
+    qdd: FloatArray
 
 
 def resample_torques(
-    plan: Plan, dynamics: PathDynamics, rate_hz: float = 1000.0
+    plan: Plan, dynamics: PathDynamics, rate_hz: float = 1000.0, *,
+    t: npt.ArrayLike | None = None,
 ) -> TorqueSamples:
     """Resample the nominal trajectory in time and compute its torques exactly.
 
@@ -434,20 +452,22 @@ def resample_torques(
             (:func:`~pathtrack.dynamics.joint_path.check_position_limits`).
     """
     robot = dynamics.robot
-    samples = plan.profile.sample(rate_hz)
+    samples = plan.profile.sample(rate_hz) if t is None else plan.profile.sample_at(t)
     k = samples.t.size
     Q = np.empty((k, robot.nq))
     tau = np.empty((k, robot.nv))
+    Qd = np.empty((k, robot.nv))
+    Qdd = np.empty((k, robot.nv))
     for i in range(k):
         s = float(samples.s[i])
         q_guess, _, _ = plan.joint_path.evaluate(s, robot)
         q = solve_ik(dynamics, s, q_guess, null_rows=plan.joint_path.null_constraint)
         dq, ddq = dynamics.joint_derivatives(q, s, plan.joint_path.null_rows)
         sd, sdd = float(samples.sd[i]), float(samples.sdd[i])
-        Q[i] = q
-        tau[i] = pin.rnea(robot.model, robot.data, q, dq * sd, dq * sdd + ddq * sd * sd)
+        Q[i], Qd[i], Qdd[i] = q, dq * sd, dq * sdd + ddq * sd * sd
+        tau[i] = pin.rnea(robot.model, robot.data, q, Qd[i], Qdd[i])
     check_position_limits(robot, Q, samples.s)
     limits = np.where(tau >= 0, robot.tau_max, -robot.tau_min)
     peak = float(np.max(np.abs(tau) / limits)) if k else 0.0
     return TorqueSamples(t=samples.t, s=samples.s, sd=samples.sd, sdd=samples.sdd, q=Q,
-                         tau=tau, peak_ratio=peak)
+                         tau=tau, peak_ratio=peak, qd=Qd, qdd=Qdd)

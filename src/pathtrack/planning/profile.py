@@ -249,7 +249,19 @@ class PathProfile:
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be positive and finite, got {rate_hz}")
         count = int(np.floor(self.duration * rate_hz * (1.0 + 1e-12))) + 1
-        t = np.arange(count, dtype=float) / rate_hz
+        return self.sample_at(np.arange(count, dtype=float) / rate_hz)
+
+    def sample_at(self, t: npt.ArrayLike) -> ProfileSamples:
+        """The motion ``(t, s, sd, sdd)`` at the given times, in ``[0, duration]``.
+
+        Raises:
+            ValueError: If a time is not finite or lies outside ``[0, duration]``.
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if t.size and not (np.all(np.isfinite(t)) and t.min() >= 0.0
+                           and t.max() <= self.duration * (1.0 + 1e-12)):
+            raise ValueError(f"sample times must lie in [0, {self.duration:.6g}] s, got "
+                             f"[{t.min():.6g}, {t.max():.6g}]")
         i, tau = self._time_segment(t)
         sd_i = np.sqrt(self.x[i])
         u = self.u[i]
@@ -283,7 +295,7 @@ class PathProfile:
         write_npz(
             target,
             format=np.array(_FORMAT),
-            version=np.array(_VERSION),
+            format_version=np.array(_VERSION),
             metadata=np.array(meta),
             **{name: getattr(self, name) for name in _ARRAYS},
         )
@@ -299,7 +311,7 @@ class PathProfile:
         """
         contents = read_archive(
             path, kind="PathProfile", writer="PathProfile.save", format_key="format",
-            format_value=_FORMAT, version_key="version", version=_VERSION,
+            format_value=_FORMAT, version_key="format_version", version=_VERSION,
             required=(*_ARRAYS, "metadata"), error=ProfileFileError,
         )
         try:

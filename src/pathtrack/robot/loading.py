@@ -69,6 +69,20 @@ REGISTRY: dict[str, RobotEntry] = {
 }
 
 
+def registry_urdf(name: str) -> Path:
+    """The resolved path of a registry robot's URDF.
+
+    Raises:
+        ModelError: Unknown name, or example-robot-data not installed.
+    """
+    entry = REGISTRY.get(name)
+    if entry is None:
+        raise ModelError(f"{name!r} is not a robot name; names: {robot_names()}")
+    if entry.source == "shipped":
+        return (shipped_robots_dir() / entry.urdf).resolve()
+    return (example_robot_data_dir() / "example-robot-data" / "robots" / entry.urdf).resolve()
+
+
 def robot_names() -> list[str]:
     """Return the names :func:`load_robot` accepts."""
     return sorted(REGISTRY)

@@ -71,7 +71,7 @@ class RobotModel:
     Attributes:
         name: Robot name (registry name or the URDF's robot name).
         model: The Pinocchio model (with locked joints removed).
-        urdf_path: The URDF it was built from.
+        urdf_path: The URDF it was built from (None for :meth:`from_pinocchio`).
         package_dirs: Folders that ``package://`` mesh URIs resolve against.
         locked_joints: Names of the joints fixed at build time, with their values.
         tool_frame: Name of the tool frame.
@@ -87,7 +87,7 @@ class RobotModel:
         model: pin.Model,
         *,
         name: str,
-        urdf_path: Path,
+        urdf_path: Path | None,
         package_dirs: Sequence[Path] = (),
         locked_joints: Mapping[str, float] | None = None,
         tool_frame: str | None = None,
@@ -97,7 +97,7 @@ class RobotModel:
         self.name = name
         self.model = model
         self.data = model.createData()
-        self.urdf_path = Path(urdf_path)
+        self.urdf_path = None if urdf_path is None else Path(urdf_path)
         self.package_dirs = tuple(Path(p) for p in package_dirs)
         self.locked_joints = dict(locked_joints or {})
         self.tool_frame = tool_frame if tool_frame is not None else _last_frame(model)
@@ -106,6 +106,47 @@ class RobotModel:
         self.friction = _friction_matrix(friction, model.nv)
         self._has_friction = bool(np.any(self.friction))
         self._zero_v = np.zeros(model.nv)
+
+    @classmethod
+    def from_pinocchio(
+        cls,
+        model: pin.Model,
+        *,
+        name: str | None = None,
+        tool_frame: str | None = None,
+        torque_limits: npt.ArrayLike | Mapping[str, float | tuple[float, float]] | None = None,
+        friction: npt.ArrayLike | None = None,
+    ) -> RobotModel:
+        """A robot from a Pinocchio model built in code (as pink and toppra take one).
+
+        The model is copied. It has no URDF, so there are no shapes for the viewer
+        and a run of it cannot name its robot for ``pathtrack play``.
+
+        Args:
+            model: The kinematic and inertial model.
+            name: Default: the model's name, else ``"robot"``.
+            tool_frame, torque_limits, friction: As for :func:`~pathtrack.robot.load_robot`;
+                torque limits default to the model's ``effortLimit``.
+
+        Raises:
+            ModelError: Not a ``pin.Model``, no joint, or a body with a mass or an
+                inertia that is not finite, or negative.
+            LimitsError: Missing or non-positive torque limits.
+        """
+        if not isinstance(model, pin.Model):
+            raise ModelError(f"expected a pinocchio.Model, got {type(model).__name__}")
+        if model.nv == 0:
+            raise ModelError("the model has no moving joint")
+        for j in range(1, model.njoints):
+            inertia = model.inertias[j]
+            values = np.concatenate([[inertia.mass], inertia.lever, inertia.inertia.ravel()])
+            if not np.all(np.isfinite(values)) or inertia.mass < 0 or \
+                    np.min(np.linalg.eigvalsh(inertia.inertia)) < -1e-12:
+                raise ModelError(f"the body of joint {model.names[j]!r} has a non-physical "
+                                 f"inertia (mass {inertia.mass:g} kg, inertia "
+                                 f"{inertia.inertia.round(6).tolist()})")
+        return cls(pin.Model(model), name=name or model.name or "robot", urdf_path=None,
+                   tool_frame=tool_frame, torque_limits=torque_limits, friction=friction)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -368,6 +409,10 @@ def _frame_id(model: pin.Model, name: str) -> int:
     return min(matches, key=lambda k: priority.get(model.frames[k].type, 3))
 
 
+#: An effort limit this large is Pinocchio's default, "no limit" (1.8e308), not a limit.
+UNLIMITED_EFFORT = 1e300
+
+
 def _torque_limits(
     model: pin.Model,
     torque_limits: npt.ArrayLike | Mapping[str, float | tuple[float, float]] | None,
@@ -405,7 +450,10 @@ def _torque_limits(
                 f"torque limits must have shape ({nv},) or ({nv}, 2), got {array.shape}"
             )
     for k in range(nv):
-        if not (np.isfinite(tau_max[k]) and np.isfinite(tau_min[k])) or tau_max[k] <= 0:
+        # Pinocchio's "no limit" is the largest double (a model built in code has it)
+        unlimited = max(abs(tau_max[k]), abs(tau_min[k])) >= UNLIMITED_EFFORT
+        if not (np.isfinite(tau_max[k]) and np.isfinite(tau_min[k])) or tau_max[k] <= 0 \
+                or unlimited:
             raise LimitsError(
                 f"joint {dofs[k]!r} has no usable torque limit (effort = {tau_max[k]:g}); "
                 "set a positive <limit effort=...> in the URDF or pass torque_limits="

@@ -103,6 +103,9 @@ def load_geometry(robot: RobotModel) -> RobotGeometry:
         PlaybackError: If the URDF's meshes cannot be found, or the shapes'
             model does not match ``robot.model``.
     """
+    if robot.urdf_path is None:
+        raise PlaybackError(f"robot {robot.name!r} was built in code (RobotModel."
+                            "from_pinocchio): it has no URDF, so no shapes to draw")
     urdf = str(robot.urdf_path)
     dirs = [str(p) for p in robot.package_dirs]
     try:

@@ -176,9 +176,9 @@ link_mass_scale = [[0.9, 1.1], [1, 1]]
                               payload_offset=(0.01, 0.0, 0.0),
                               link_mass_scale=((0.9, 1.1), (1.0, 1.0)))
     assert experiment.planner.uncertainty == expected
-    settings = experiment.planner.planner_settings()
+    settings = experiment.planner
     assert settings.uncertainty == expected and settings.grid_points == 200
-    assert experiment.planner.planner_settings(grid_points=50).grid_points == 50
+    assert experiment.planner_settings(grid_points=50).grid_points == 50
     again = load_experiment(_write(tmp_path, PAPER + _toml_table(expected.to_dict()), "b.toml"))
     assert again.planner.uncertainty == expected
     assert load_experiment(_write(tmp_path, PAPER, "c.toml")).planner.uncertainty is None
