@@ -213,7 +213,7 @@ class Viewer:
         robot = self._robot_layer()
         q = self.robot.check_configuration(q)
         self._clear_playback()
-        self._set_poses(robot, self.geometry.poses(q)[0], range(len(robot.paths)))
+        self._set_poses(robot, self.geometry.poses(q, robot.geometry)[0], range(len(robot.paths)))
         if self._camera is None:
             self._frame(self.geometry.joint_origins(q).reshape(-1, 3))
 
@@ -409,7 +409,7 @@ class Viewer:
     def _load_layer(self, geometry: pin.GeometryModel, root: str,
                     color: tuple[float, ...] | None) -> _Layer:
         self.vis[root].delete()
-        loader = MeshcatVisualizer(self.geometry.model, None, geometry)
+        loader = _Loader(self.geometry.model, None, geometry)
         loader.initViewer(viewer=self.vis)
         loader.loadViewerModel(rootNodeName=root,
                                visual_color=None if color is None else list(color))
@@ -580,6 +580,36 @@ def _animation(playback: _Playback, pieces: Sequence[tuple[str, int]], hold: int
         animation.clips[node(path)] = clip
     return animation
 
+
+
+class _Loader(MeshcatVisualizer):  # type: ignore[misc]
+    """Pinocchio's meshcat loader, with COLLADA meshes sent as coloured triangles
+    (:mod:`pathtrack.viewer.meshes`): meshcat's own DAE loader scatters their parts."""
+
+    def loadViewerGeometryObject(self, geometry_object: pin.GeometryObject,
+                                 geometry_type: pin.GeometryType,
+                                 color: Any = None) -> None:
+        mesh_path = getattr(geometry_object, "meshPath", "") or ""
+        if not mesh_path.lower().endswith(".dae"):
+            return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+        from pathtrack.viewer.meshes import load_dae
+
+        try:
+            mesh = load_dae(mesh_path)
+        except PlaybackError as exc:  # no triangles trimesh can read: meshcat's own loader
+            logger.warning("%s; meshcat's COLLADA loader draws it instead", exc)
+            return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+        node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
+        if color is None:  # the DAE's own colours
+            material = mcg.MeshPhongMaterial(vertexColors=True)
+        else:
+            rgba = [float(c) for c in color]
+            material = mcg.MeshPhongMaterial(
+                color=int(rgba[0] * 255) * 65536 + int(rgba[1] * 255) * 256 + int(rgba[2] * 255),
+                transparent=rgba[3] < 1.0, opacity=rgba[3])
+        node.set_object(mcg.TriangularMeshGeometry(mesh.vertices, mesh.faces,
+                                                   color=mesh.colors), material)
+        return None
 
 
 def _start_server(host: str) -> tuple[subprocess.Popen[bytes], str]:
