@@ -12,6 +12,7 @@ controller does not model, print the summary and save the run. Without
 from __future__ import annotations
 
 import argparse
+import contextlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -58,6 +59,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with Viewer(experiment.robot, open=False) as viewer:
             viewer.open(wait=True)
             viewer.play(result.rollout, coords=experiment.coords, nominal=plan, speed=0.5)
+            print(f"serving {viewer.url} until Ctrl-C")
+            with contextlib.suppress(KeyboardInterrupt):  # the page stays open till then
+                viewer.hold()
     return 0
 
 

@@ -15,6 +15,7 @@ DIR, so ``pathtrack play DIR/custom_arm_run.npz`` can rebuild everything.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -137,6 +138,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             with Viewer(robot, open=False) as viewer:
                 viewer.open(wait=True)
                 viewer.play(result.rollout, coords=curve, nominal=plan, speed=0.5)
+                print(f"serving {viewer.url} until Ctrl-C")
+                with contextlib.suppress(KeyboardInterrupt):  # the page stays open till then
+                    viewer.hold()
     return 0
 
 

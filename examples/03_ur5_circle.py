@@ -14,6 +14,7 @@ simulated arm has friction and 20 % more mass than the controller's model.
 from __future__ import annotations
 
 import argparse
+import contextlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -70,6 +71,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with Viewer(robot, open=False) as viewer:
             viewer.open(wait=True)
             viewer.play(result.rollout, coords=coords, nominal=plan, speed=0.5)
+            print(f"serving {viewer.url} until Ctrl-C")
+            with contextlib.suppress(KeyboardInterrupt):  # the page stays open till then
+                viewer.hold()
     return 0
 
 

@@ -19,6 +19,7 @@ path error and the path parameter over time.
 from __future__ import annotations
 
 import argparse
+import contextlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -102,6 +103,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             for result in results:
                 print(f"playing {result.spec.controller.value}")
                 viewer.play(result.rollout, coords=experiment.coords, nominal=plan, speed=0.5)
+                print(f"serving {viewer.url} until Ctrl-C")
+                with contextlib.suppress(KeyboardInterrupt):  # the page stays open till then
+                    viewer.hold()
     return 0
 
 

@@ -303,6 +303,9 @@ def add_play_parser(subparsers: Any) -> argparse.ArgumentParser:
                       help="do not open a browser; print the viewer's address")
     play.add_argument("--duration-limit", type=_positive, metavar="S",
                       help="stop after S seconds of playback (also with --loop)")
+    play.add_argument("--once", action="store_true",
+                      help="exit when the playback ends (default: keep serving the last "
+                           "frame until Ctrl-C, so the page stays open)")
     play.add_argument("--fps", type=_positive, default=None,
                       help="frames per second (default 30 live, 60 in --html)")
     play.add_argument("--host", default="127.0.0.1",
@@ -337,14 +340,19 @@ def cmd_play(args: argparse.Namespace) -> int:
         opened = not args.no_browser and viewer.open()
         if opened:
             print("waiting for the browser to connect (Ctrl-C to stop)", flush=True)
-        elif not args.loop:
-            print(f"open {viewer.url} to watch; add --loop to keep it playing", flush=True)
+        elif not args.once:
+            print(f"open {viewer.url} to watch (Ctrl-C to stop)", flush=True)
         try:
             if opened:
                 viewer.wait_for_browser()
             sent = viewer.play(saved.rollout, coords=coords, nominal=plan, speed=args.speed,
                                loop=args.loop, fps=args.fps or 30.0,
                                duration_limit=args.duration_limit)
+            if not (args.once or args.duration_limit):
+                # the page stays live (its own menu replays the clip) until a signal
+                print(f"played {sent} frames; serving the last one at {viewer.url} until "
+                      "Ctrl-C (--once exits here)", flush=True)
+                viewer.hold()
         except KeyboardInterrupt:
             print("stopped", flush=True)
             return 130

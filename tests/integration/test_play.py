@@ -304,3 +304,37 @@ def test_run_file_errors_say_what_is_wrong_and_how_to_fix_it(tmp_path, paper_run
     assert "pathtrack: error:" in capsys.readouterr().err
     saved = load_run(paper_run[0])
     assert saved.experiment.name == "paper" and saved.rollout.nq == 2
+
+
+def test_play_keeps_serving_after_the_end_until_signalled(paper_run):
+    """Without --once the page stays live after the clip (a URL that was dead when a
+    user opened it), until Ctrl-C; then nothing is left behind."""
+    command = [*_play_command(), str(paper_run[0]), "--no-browser", "--speed", "4"]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        match = re.search(r"127\.0\.0\.1:(\d+)/static/.*server pid (\d+)",
+                          _read_line(proc, timeout=60))
+        assert match
+        web_port, pid = int(match[1]), int(match[2])
+        lines = [_read_line(proc, timeout=30) for _ in range(2)]
+        assert "played" in lines[-1] and "until Ctrl-C" in lines[-1], lines
+        time.sleep(1.0)  # 0.88 s of rollout at speed 4 ended long ago
+        assert proc.poll() is None and _alive(pid) and _port_open(web_port)
+        with urllib.request.urlopen(f"http://127.0.0.1:{web_port}/static/", timeout=10) as r:
+            assert r.status == 200
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert "stopped" in out
+    assert not _alive(pid) and not _port_open(web_port)
+
+
+def test_play_once_exits_at_the_end(paper_run):
+    command = [*_play_command(), str(paper_run[0]), "--no-browser", "--speed", "4", "--once"]
+    proc = subprocess.run(command, capture_output=True, text=True, timeout=90)
+    assert proc.returncode == 0, proc.stderr
+    assert "played nominal_conventional.npz" in proc.stdout

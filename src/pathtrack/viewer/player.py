@@ -179,6 +179,14 @@ class Viewer:
         logger.info("waiting for a browser at %s", self.url)
         self.vis.wait()
 
+    def hold(self) -> None:
+        """Keep serving the page as it is until Ctrl-C (or SIGTERM through the CLI):
+        the KeyboardInterrupt propagates, and ``with Viewer(...)`` then ends the server."""
+        self._check_open()
+        logger.info("serving %s until Ctrl-C", self.url)
+        while True:
+            time.sleep(3600)
+
     def close(self) -> None:
         """Disconnect, and end the meshcat server process if this viewer started it.
 
