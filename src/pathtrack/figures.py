@@ -34,7 +34,7 @@ def plan_figures(
     robot = dynamics.robot
     unit = dynamics.coords.s_unit
     written = [
-        plots.plot_path(_desired(dynamics), out / "fig3_path.png",
+        plots.plot_path(_desired(dynamics), out / "fig03_path.png",
                         traces={"tool (nominal)": _trace(dynamics, plan.joint_path.q)},
                         title="Fig. 3: desired path"),
         plots.plot_path_velocity(
@@ -43,24 +43,37 @@ def plan_figures(
                 "admissible velocity curve": (profile.s, np.sqrt(profile.x_mvc)),
                 "controllable boundary": (profile.s, np.sqrt(profile.x_ctrl)),
             },
-            out / "fig4a_path_velocity.png",
+            out / "fig04a_path_velocity.png",
             s_unit=unit,
             title="Fig. 4(a): minimum-time path velocity",
             styles={"admissible velocity curve": {"color": "0.3", "lw": 0.8},
                     "controllable boundary": {"color": "tab:red", "lw": 0.8, "ls": "--"}},
         ),
         plots.plot_torques(samples.t, samples.tau, robot.tau_min, robot.tau_max,
-                           out / "fig4bc_torques.png", joint_names=robot.joint_names,
-                           title="Fig. 4(b)-(c): nominal torques (1 kHz resampling)"),
+                           out / "fig04bc_torques.png", joint_names=robot.joint_names,
+                           title="Fig. 4(b)-(c): nominal torques (1 kHz resampling)",
+                           panels="bc"),
     ]
     return written
+
+
+#: The paper's figure numbers of the cases it shows: (paths, velocity and torques).
+PAPER_FIGURES = {"friction": (7, 8), "initial_error": (9, 10)}
+_CASE_TITLES = {"friction": "with joint friction", "initial_error": "with initial error",
+                "nominal": "nominal", "model_error": "with model error"}
 
 
 def run_figures(
     results: Sequence[RunResult], dynamics: PathDynamics, plan: Plan, out_dir: str | Path
 ) -> list[Path]:
-    """Write, per case and gains, the path traces (Figs. 7, 9) and, for the proposed
-    controller, its path velocity against the nominal and its torques (Figs. 8, 10)."""
+    """Write, per case and gains, the tool paths of each controller side by side (the
+    paper's Figs. 7 and 9: (a) proposed, (b) conventional), and the path velocities and
+    torques of both against the nominal plan (Figs. 8 and 10).
+
+    Files are named by the paper's figure number where it has one
+    (``fig07_friction_kp10000_paths.png``, ``fig08a_...``, ``fig08bc_...``), else by
+    the case (``nominal_kp10000_paths.png``).
+    """
     out = Path(out_dir)
     robot, coords = dynamics.robot, dynamics.coords
     desired = _desired(dynamics)
@@ -70,25 +83,41 @@ def run_figures(
         key = (result.spec.case, float(np.max(np.asarray(result.spec.gains.kp))))
         groups.setdefault(key, []).append(result)
     profile = plan.profile
+    order = {"proposed": 0, "conventional": 1, "time_scaling": 2}
     for (case, kp), group in groups.items():
-        tag = f"{case}_kp{kp:g}"
-        traces = {r.spec.controller.value: _trace(dynamics, r.rollout.q) for r in group}
-        written.append(plots.plot_path(desired, out / f"{tag}_path.png", traces=traces,
-                                       unit_scale=1000.0, unit="mm",
-                                       title=f"{case}, Kp = {kp:g}: tool path"))
+        group = sorted(group, key=lambda r: order.get(r.spec.controller.value, 9))
+        numbers = PAPER_FIGURES.get(case)
+        what = _CASE_TITLES.get(case, case)
+        paths_name = (f"fig{numbers[0]:02d}_{case}_kp{kp:g}_paths.png" if numbers
+                      else f"{case}_kp{kp:g}_paths.png")
+        prefix = f"Fig. {numbers[0]}: " if numbers else ""
+        written.append(plots.plot_paths_side_by_side(
+            desired,
+            {f"({chr(97 + k)}) {r.spec.controller.value.replace('_', ' ')} method":
+             _trace(dynamics, r.rollout.q) for k, r in enumerate(group)},
+            out / paths_name, unit_scale=1000.0, unit="mm",
+            title=f"{prefix}simulation results {what}, Kp = {kp:g}"))
+        curves = {"nominal sd_n(s)": (profile.s, np.sqrt(profile.x))}
         for result in group:
-            if result.spec.controller.value != "proposed":
-                continue
             p = path_coordinates(result.rollout, robot, coords, dynamics.space)
-            sd = np.gradient(p[:, -1], result.rollout.t)
-            written.append(plots.plot_path_velocity(
-                {"nominal sd_n(s)": (profile.s, np.sqrt(profile.x)),
-                 "proposed (tracked)": (p[:, -1], sd)},
-                out / f"{tag}_path_velocity.png", s_unit=coords.s_unit,
-                title=f"{case}, Kp = {kp:g}: path velocity"))
+            curves[result.spec.controller.value] = (p[:, -1], np.gradient(p[:, -1],
+                                                                          result.rollout.t))
+        stem = f"fig{numbers[1]:02d}" if numbers else case
+        prefix = f"Fig. {numbers[1]}" if numbers else case
+        written.append(plots.plot_path_velocity(
+            curves, out / (f"{stem}a_{case}_kp{kp:g}_path_velocity.png" if numbers
+                           else f"{stem}_kp{kp:g}_path_velocity.png"),
+            s_unit=coords.s_unit,
+            title=f"{prefix}(a): path velocity {what}, Kp = {kp:g}"))
+        series = {}
+        for result in group:
             end = -1 if result.rollout.finished else None  # the FINISHED sample holds no torque
-            written.append(plots.plot_torques(
-                result.rollout.t[:end], result.rollout.tau[:end], robot.tau_min, robot.tau_max,
-                out / f"{tag}_torques.png", joint_names=robot.joint_names,
-                title=f"{case}, Kp = {kp:g}: proposed method, applied torques"))
+            series[result.spec.controller.value] = (result.rollout.t[:end],
+                                                    result.rollout.tau[:end])
+        written.append(plots.plot_torque_series(
+            series, robot.tau_min, robot.tau_max,
+            out / (f"{stem}bc_{case}_kp{kp:g}_torques.png" if numbers
+                   else f"{stem}_kp{kp:g}_torques.png"),
+            joint_names=robot.joint_names,
+            title=f"{prefix}(b)-(c): applied torques {what}, Kp = {kp:g}"))
     return written

@@ -105,6 +105,85 @@ def plot_path_velocity(
     return _save(fig, path)
 
 
+def plot_paths_side_by_side(
+    desired: npt.ArrayLike,
+    traces: Mapping[str, npt.ArrayLike],
+    path: str | Path,
+    *,
+    title: str,
+    unit_scale: float = 1.0,
+    unit: str = "m",
+) -> Path:
+    """One panel per tool trace, each over the desired path, on the same axes limits
+    (the paper's Figs. 7 and 9: (a) proposed method, (b) conventional method)."""
+    desired = np.asarray(desired, dtype=float) * unit_scale
+    scaled = {name: np.asarray(t, dtype=float) * unit_scale for name, t in traces.items()}
+    count = max(len(scaled), 1)
+    fig = Figure(figsize=(4.6 * count, 5.0))
+    axes = fig.subplots(1, count, squeeze=False)[0]
+    points = np.concatenate([desired[:, :2], *(t[:, :2] for t in scaled.values())])
+    points = points[np.all(np.isfinite(points), axis=1)]
+    low, high = points.min(axis=0), points.max(axis=0)
+    half = 0.55 * float(np.max(high - low)) or 1.0
+    middle = 0.5 * (low + high)
+    for k, (ax, (name, trace)) in enumerate(zip(axes, scaled.items(), strict=False)):
+        ax.plot(desired[:, 0], desired[:, 1], color="0.6", lw=3, label="desired path")
+        ax.plot(trace[:, 0], trace[:, 1], color=_COLORS[k % len(_COLORS)], lw=1.2,
+                label="tool")
+        ax.set_xlim(middle[0] - half, middle[0] + half)  # the same square in each panel
+        ax.set_ylim(middle[1] - half, middle[1] + half)
+        ax.set_aspect("equal", adjustable="box")
+        _label(ax, f"x [{unit}]", f"y [{unit}]", name)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_torque_series(
+    series: Mapping[str, tuple[npt.ArrayLike, npt.ArrayLike]],
+    tau_min: npt.ArrayLike,
+    tau_max: npt.ArrayLike,
+    path: str | Path,
+    *,
+    joint_names: Sequence[str] | None = None,
+    title: str = "Joint torques",
+    panels: str = "bc",
+) -> Path:
+    """Plot each joint's torque of several runs against time, one panel per joint, with
+    its limits (Figs. 8 and 10 (b)-(c), the conventional controller beside the proposed).
+
+    Args:
+        series: Named ``(t, tau)``: times ``(K,)`` in [s], torques ``(K, nv)`` in [N m].
+        tau_min, tau_max: Limits, shape ``(nv,)``.
+        path: Output PNG file.
+        joint_names: Names for the panels.
+        title: Figure title.
+        panels: Letters of the panels, as the paper labels them (``"bc"``).
+    """
+    items = [(name, np.asarray(t, dtype=float), np.asarray(tau, dtype=float))
+             for name, (t, tau) in series.items()]
+    nv = items[0][2].shape[1]
+    names = list(joint_names) if joint_names is not None else [f"joint {k + 1}" for k in range(nv)]
+    fig = Figure(figsize=(7.2, 2.3 * nv + 0.8))
+    axes = fig.subplots(nv, 1, sharex=True, squeeze=False)[:, 0]
+    lo, hi = np.asarray(tau_min, dtype=float), np.asarray(tau_max, dtype=float)
+    for k, ax in enumerate(axes):
+        for c, (name, t, tau) in enumerate(items):
+            ax.plot(t, tau[:, k], color=_COLORS[c % len(_COLORS)], lw=1.2, label=name)
+        for limit in (lo[k], hi[k]):
+            ax.axhline(limit, color="k", ls="--", lw=0.8)
+        span = float(hi[k] - lo[k])
+        ax.set_ylim(lo[k] - 0.15 * span, hi[k] + 0.15 * span)
+        letter = f"({panels[k]}) " if k < len(panels) else ""
+        ax.set_ylabel(f"{letter}{names[k]} [N m]", fontsize=10)
+        ax.tick_params(labelsize=9)
+        ax.grid(True, alpha=0.3)
+        if len(items) > 1 and k == 0:
+            ax.legend(loc="upper right", fontsize=9)
+    axes[-1].set_xlabel("t [s]", fontsize=10)
+    axes[0].set_title(title)
+    return _save(fig, path)
+
+
 def plot_torques(
     t: npt.ArrayLike,
     tau: npt.ArrayLike,
@@ -114,6 +193,7 @@ def plot_torques(
     *,
     joint_names: Sequence[str] | None = None,
     title: str = "Joint torques",
+    panels: str = "",
 ) -> Path:
     """Plot each joint's torque against time with its limits (Figs. 4(b)-(c), 8, 10).
 
@@ -125,21 +205,7 @@ def plot_torques(
         path: Output PNG file.
         joint_names: Names for the panel titles.
         title: Figure title.
+        panels: Letters of the panels (``"bc"`` for Fig. 4(b)-(c)), or none.
     """
-    t = np.asarray(t, dtype=float)
-    tau = np.asarray(tau, dtype=float)
-    nv = tau.shape[1]
-    names = list(joint_names) if joint_names is not None else [f"joint {k + 1}" for k in range(nv)]
-    fig = Figure(figsize=(6.4, 1.9 * nv + 0.6))
-    axes = fig.subplots(nv, 1, sharex=True, squeeze=False)[:, 0]
-    for k, ax in enumerate(axes):
-        ax.plot(t, tau[:, k], color=_COLORS[k % len(_COLORS)], lw=1.2)
-        for limit in (np.asarray(tau_min)[k], np.asarray(tau_max)[k]):
-            ax.axhline(limit, color="k", ls="--", lw=0.8)
-        span = float(np.asarray(tau_max)[k] - np.asarray(tau_min)[k])
-        ax.set_ylim(np.asarray(tau_min)[k] - 0.15 * span, np.asarray(tau_max)[k] + 0.15 * span)
-        ax.set_ylabel(f"{names[k]}\n[N m]", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title)
-    return _save(fig, path)
+    return plot_torque_series({"torque": (t, tau)}, tau_min, tau_max, path,
+                              joint_names=joint_names, title=title, panels=panels)

@@ -22,7 +22,7 @@ def test_plan_writes_the_papers_duration_and_a_torque_check(tmp_path, capsys):
     assert data["peak_torque_ratio"] > 0.999  # the minimum-time plan saturates
     assert data["robot"]["name"] == "planar2"
     assert data["path"]["type"] == "polar"
-    for name in ("fig3_path.png", "fig4a_path_velocity.png", "fig4bc_torques.png"):
+    for name in ("fig03_path.png", "fig04a_path_velocity.png", "fig04bc_torques.png"):
         png = plots / name
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
@@ -180,3 +180,17 @@ def test_demo_table_of_the_square_paper_arm_is_unchanged_to_every_printed_digit(
                 / "paper_demo_table.txt").read_text()
     assert main(["demo", "--quiet"]) == 0
     assert capsys.readouterr().out == expected
+
+
+def test_demo_figures_are_numbered_as_the_papers_with_both_controllers(tmp_path, capsys):
+    from PIL import Image
+
+    plots = tmp_path / "figs"
+    assert main(["demo", "--case", "friction", "--quiet", "--plots", str(plots)]) == 0
+    names = sorted(p.name for p in plots.iterdir())
+    assert names == sorted(f"fig{n}_friction_kp{kp}_{what}.png" for kp in ("10000", "40000")
+                           for n, what in [("07", "paths"), ("08a", "path_velocity"),
+                                           ("08bc", "torques")])
+    # Fig. 7 is two panels, (a) proposed and (b) conventional, side by side.
+    width, height = Image.open(plots / "fig07_friction_kp10000_paths.png").size
+    assert width > 1.8 * height
