@@ -52,7 +52,9 @@ class RunSummary:
             limit, in [0, 1].
         peak_torque_ratio: Largest ``|tau| / limit`` over samples and joints,
             with the limit of the torque's side, [-].
-        duration_s: Time spanned by the rollout, in [s].
+        simulated_time_s: Time the simulation ran, the rollout's span, in [s]: the
+            completion time for a run that finished (the simulation stops there), the
+            time limit or the moment of the failure otherwise.
         n_samples: Number of samples K.
         final_path_error_mm: Position path error at the last sample, in [mm].
         arrival_joint_speed: Largest ``|v|`` at the last sample, in [rad/s]: an
@@ -74,7 +76,7 @@ class RunSummary:
     finished: bool
     saturated_fraction: float
     peak_torque_ratio: float
-    duration_s: float
+    simulated_time_s: float
     n_samples: int
     final_path_error_mm: float = math.nan
     arrival_joint_speed: float = math.nan
@@ -257,7 +259,7 @@ def summarize(
         finished=bool(rollout.finished),
         saturated_fraction=saturated_fraction(rollout),
         peak_torque_ratio=peak_torque_ratio(rollout, robot),
-        duration_s=float(rollout.t[-1] - rollout.t[0]),
+        simulated_time_s=float(rollout.t[-1] - rollout.t[0]),
         n_samples=len(rollout),
         final_path_error_mm=float(position[-1] * 1e3),
         arrival_joint_speed=float(np.max(np.abs(rollout.v[-1]))),

@@ -119,7 +119,7 @@ def test_completion_saturation_and_peak_torque():
     assert summary.finished
     assert summary.saturated_fraction == pytest.approx(0.3)
     assert summary.peak_torque_ratio == pytest.approx(0.9)
-    assert summary.duration_s == pytest.approx(0.09)
+    assert summary.simulated_time_s == pytest.approx(0.09)
     assert summary.n_samples == K
     unfinished = summarize(_rollout(q), _robot(), PolarCircle(CENTER, RADIUS))
     assert math.isnan(unfinished.completion_time_s) and not unfinished.finished

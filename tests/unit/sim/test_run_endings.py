@@ -119,7 +119,7 @@ def test_a_finished_run_has_arrived_at_rest_on_the_path(paper, finished):
     assert summary.final_path_error_mm == pytest.approx(position[-1] * 1e3, rel=1e-12)
     assert summary.final_path_error_mm <= rule.path_error * 1e3
     assert summary.final_progress == pytest.approx(1.0, abs=rule.s_tolerance)
-    assert summary.completion_time_s == pytest.approx(summary.duration_s)
+    assert summary.completion_time_s == pytest.approx(summary.simulated_time_s)
     assert {"final_path_error_mm", "arrival_joint_speed", "final_progress",
             "end_reason"} <= set(summary.to_dict())
     # the final progress is the last sample's, not the furthest one
