@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import time
 from collections.abc import Iterable, Sequence
@@ -198,6 +199,7 @@ def export_run_html(
     loop: bool = True,
     fps: float = 60.0,
     viewer: Viewer | None = None,
+    shared_script: bool = False,
 ) -> Path:
     """Write one run as a standalone HTML page (robot, desired path, trace, limits, plan).
 
@@ -213,6 +215,8 @@ def export_run_html(
         fps: Key frames per second.
         viewer: A viewer of the same robot to reuse (no new server); default:
             start one and close it afterwards.
+        shared_script: Refer to ``meshcat.min.js`` beside the page instead of
+            inlining it (:func:`export_runs_html` writes it once).
 
     Returns:
         The path written.
@@ -225,7 +229,8 @@ def export_run_html(
     try:
         return active.export_html(path, rollout, coords=dynamics.coords,
                                   nominal=plan if nominal else None,
-                                  speed=speed, loop=loop, fps=fps)
+                                  speed=speed, loop=loop, fps=fps,
+                                  shared_script=shared_script)
     finally:
         if own:
             active.close()
@@ -245,16 +250,37 @@ def export_runs_html(
     Returns:
         The pages written, e.g. ``DIR/nominal_proposed_kp10000.html``.
     """
-    from pathtrack.viewer import Viewer
+    from pathtrack._files import write_text
+    from pathtrack.viewer import Viewer, page
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    written = []
+    written, rows = [], []
+    results = list(results)
     with Viewer(dynamics.robot, open=False) as viewer:
         for result in results:
-            written.append(export_run_html(result, dynamics, plan, out / _page_name(result),
-                                           viewer=viewer, **kwargs))
+            path = export_run_html(result, dynamics, plan, out / _page_name(result),
+                                   viewer=viewer, shared_script=True, **kwargs)
+            written.append(path)
+            rows.append(_index_row(result, path.name))
+    write_text(out / page.VIEWER_SCRIPT, page.viewer_script())  # once, for every page
+    written.append(page.write_index(out, rows, title=f"pathtrack runs: {dynamics.robot.name}"))
     return written
+
+
+def _index_row(result: Any, name: str) -> dict[str, Any]:
+    spec, summary = getattr(result, "spec", None), getattr(result, "summary", None)
+    if spec is None or summary is None:
+        metadata = getattr(result, "metadata", {})
+        return {"page": name, "case": metadata.get("case", "run"),
+                "controller": metadata.get("controller", "?"), "gains": "",
+                "max_error_mm": math.nan, "time_s": math.nan, "end": ""}
+    from pathtrack.runs import format_gain
+
+    return {"page": name, "case": spec.case, "controller": spec.controller.value,
+            "gains": f"Kp {format_gain(spec.gains.kp)}, Kv {format_gain(spec.gains.kv)}",
+            "max_error_mm": summary.max_path_error_mm, "time_s": summary.completion_time_s,
+            "end": summary.end_reason}
 
 
 def _page_name(result: Any) -> str:

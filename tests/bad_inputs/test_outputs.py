@@ -116,8 +116,11 @@ def test_a_hostile_case_name_stays_inside_the_html_folder(tmp_path, capsys):
     out = tmp_path / "pages"
     assert main(["track", str(experiment), "--html", str(out), "--quiet"]) == 0
     pages = sorted(p.name for p in out.iterdir())
-    assert pages and all(name.endswith(".html") and "/" not in name for name in pages)
+    assert "index.html" in pages and "meshcat.min.js" in pages
+    assert all(name.endswith((".html", ".js")) and "/" not in name for name in pages)
     assert not list(tmp_path.parent.glob("escape*")) and not list(tmp_path.glob("escape*"))
+    index = (out / "index.html").read_text()
+    assert "../../escape" in index and 'href="../' not in index  # shown, not followed
 
 
 def test_a_run_file_may_name_only_a_shipped_experiment_or_a_toml_beside_it(tmp_path,

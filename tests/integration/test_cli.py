@@ -66,14 +66,16 @@ def test_unknown_robot_is_reported(capsys):
     assert "is neither a robot name nor an existing URDF file" in capsys.readouterr().err
 
 
-def test_track_writes_one_standalone_page_per_run(tmp_path, capsys):
+def test_track_writes_one_page_per_run_and_an_index(tmp_path, capsys):
     out = tmp_path / "pages"
     assert main(["track", "planar3", "--quiet", "--html", str(out)]) == 0
     pages = sorted(p.name for p in out.glob("*.html"))
     assert pages == [f"friction_mass_error_{c}_kp10000.html"
-                     for c in ("conventional", "proposed", "time_scaling")]
+                     for c in ("conventional", "proposed", "time_scaling")] + ["index.html"]
     html = (out / pages[1]).read_text()
-    assert len(html) > 500_000 and '<script src="http' not in html
+    # no network: the viewer script is the one beside the pages, written once
+    assert len(html) > 100_000 and '<script src="meshcat.min.js"></script>' in html
+    assert '<script src="http' not in html and (out / "meshcat.min.js").is_file()
     # the table's columns line up under a case name longer than the default width
     lines = [line for line in capsys.readouterr().out.splitlines()
              if line.startswith(("case ", "friction_mass_error "))]

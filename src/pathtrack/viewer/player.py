@@ -362,7 +362,7 @@ class Viewer:
         return frames
 
     def export_html(self, path: str | os.PathLike[str], rollout: Rollout | None = None,
-                    **kwargs: Any) -> Path:
+                    *, shared_script: bool = False, **kwargs: Any) -> Path:
         """Write the scene as one self-contained HTML page (no server or network needed).
 
         Args:
@@ -370,18 +370,42 @@ class Viewer:
             rollout: A run to animate first (:meth:`animate`, with ``kwargs``);
                 None writes the scene as it is (the last :meth:`animate`, or a
                 still picture).
+            shared_script: Refer to meshcat's viewer script as ``meshcat.min.js``
+                beside the page instead of inlining it (a folder of pages writes it
+                once: :func:`pathtrack.viewer.page.viewer_script`).
             **kwargs: ``coords``, ``nominal``, ``speed``, ``loop``, ``fps`` of
-                :meth:`animate`.
+                :meth:`animate`. A page of a rollout has a control panel: play/pause,
+                a time slider, loop, speed, a readout of t, lambda and the path error,
+                |tau|/limit bars and a legend (:mod:`pathtrack.viewer.page`).
 
         Returns:
             The path written.
         """
+        from pathtrack.viewer import page
+
         self._check_open()
+        panel = None
         if rollout is not None:
-            self.animate(rollout, **kwargs)
+            frames = self.animate(rollout, **kwargs)
+            coords = kwargs.get("coords")
+            if coords is not None:
+                from pathtrack.metrics import path_errors
+
+                error = path_errors(rollout, self.robot, coords)[0]
+            else:
+                error = np.full(len(rollout), np.nan)
+            panel = page.controls(frames, progress=np.asarray(rollout.progress), error_m=error,
+                                  tau=np.asarray(rollout.tau), tau_min=self.robot.tau_min,
+                                  tau_max=self.robot.tau_max,
+                                  joint_names=self.robot.joint_names[: self.robot.nv],
+                                  loop=bool(kwargs.get("loop", False)))
         elif kwargs:
             raise PlaybackError(f"export_html got {sorted(kwargs)} but no rollout to animate")
         html = self.vis.static_html()
+        if panel is not None:
+            html = page.with_controls(html, panel)
+        if shared_script:
+            html = page.share_viewer_script(html, page.viewer_script())
         from pathtrack._files import write_text
 
         out = Path(path)
