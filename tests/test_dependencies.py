@@ -10,6 +10,7 @@ from __future__ import annotations
 import ast
 import importlib.metadata as md
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -39,12 +40,17 @@ def _canonical(name: str) -> str:
 
 
 def _declared() -> tuple[set[str], set[str]]:
+    """(the core and the optional parts: every extra but test; the test extra)."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
 
     def names(requirements: list[str]) -> set[str]:
-        return {_canonical(re.split(r"[\s\[<>=!~;]", r, maxsplit=1)[0]) for r in requirements}
+        found = {_canonical(re.split(r"[\s\[<>=!~;]", r, maxsplit=1)[0]) for r in requirements}
+        return found - {"pathtrack"}  # "pathtrack[all]": the extras, declared there
 
-    return names(project["dependencies"]), names(project["optional-dependencies"]["test"])
+    extras = project["optional-dependencies"]
+    package = names(project["dependencies"]).union(
+        *(names(v) for k, v in extras.items() if k != "test"))
+    return package, names(extras["test"])
 
 
 def _imported(folder: Path) -> dict[str, set[str]]:
@@ -72,7 +78,7 @@ def _imported(folder: Path) -> dict[str, set[str]]:
 def test_every_import_of_the_package_is_a_declared_dependency():
     core, _ = _declared()
     undeclared = {d: sorted(f)[:3] for d, f in _imported(ROOT / "src").items() if d not in core}
-    assert not undeclared, f"imported but not in [project] dependencies: {undeclared}"
+    assert not undeclared, f"imported but not in [project] dependencies or extras: {undeclared}"
 
 
 def test_every_declared_dependency_is_imported_or_says_why_not():
@@ -88,3 +94,38 @@ def test_every_import_of_the_tests_is_declared():
     found = _imported(ROOT / "tests") | _imported(ROOT / "benchmarks")
     undeclared = {d: sorted(f)[:3] for d, f in found.items() if d not in core | test}
     assert not undeclared, f"imported by tests or benchmarks but not declared: {undeclared}"
+
+
+_BLOCK = """
+import importlib.abc, sys
+class _Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in {blocked!r}:
+            raise ModuleNotFoundError(f"No module named {{name!r}} (blocked)", name=name)
+sys.meta_path.insert(0, _Block())
+from pathtrack.cli import main
+sys.exit(main({argv!r}))
+"""
+
+
+def _without(blocked: set[str], argv: list[str]) -> subprocess.CompletedProcess:
+    code = _BLOCK.format(blocked=blocked, argv=argv)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_the_core_plans_and_tracks_without_the_optional_parts(tmp_path):
+    """Without matplotlib, the viewer stack and osqp: plan and track work, and asking
+    for a figure or a page says which extra to install."""
+    optional = {"matplotlib", "meshcat", "tornado", "zmq", "trimesh", "collada", "osqp"}
+    done = _without(optional, ["track", "paper", "--quiet", "--json", str(tmp_path / "r.json")])
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    plots = _without(optional, ["plan", "paper", "--grid-points", "50", "--plots",
+                                str(tmp_path / "figs")])
+    assert plots.returncode == 2, plots.stderr
+    assert plots.stderr.strip().splitlines() == [
+        "pathtrack: error: figures (--plots, sweep report figures) needs matplotlib, not "
+        'installed: pip install "pathtrack[plots]" (or "pathtrack[all]")']
+    pages = _without(optional, ["track", "paper", "--quiet", "--html", str(tmp_path / "p")])
+    assert pages.returncode == 2 and 'pip install "pathtrack[viewer]"' in pages.stderr
+    assert "Traceback" not in pages.stderr

@@ -437,12 +437,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _require_extras(args: argparse.Namespace) -> None:
+    """Fail before any work when an output asked for needs an optional part that is
+    not installed (not after minutes of runs)."""
+    from pathtrack._optional import require
+
+    if getattr(args, "plots", None):
+        require("plots")
+    if getattr(args, "html", None) or getattr(args, "command", "") == "play":
+        require("viewer")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``pathtrack`` command; return its exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         with terminate_as_interrupt():
+            _require_extras(args)
             return int(args.func(args))
     except PathtrackError as exc:
         print(f"pathtrack: error: {exc}", file=sys.stderr)

@@ -676,6 +676,9 @@ def report_table(out: str | os.PathLike[str]) -> str:
 def report_figures(out: str | os.PathLike[str], folder: str | os.PathLike[str]) -> list[Path]:
     """Write PNG figures: the path error against each axis, and the proposed controller
     against the conventional one on the same draws. Returns the files written."""
+    from pathtrack._optional import require
+
+    require("plots")
     import matplotlib
 
     matplotlib.use("Agg")

@@ -327,9 +327,10 @@ class Projector:
         import qpsolvers
 
         if solver not in qpsolvers.available_solvers:
+            hint = '; pip install "pathtrack[osqp]"' if solver == "osqp" else ""
             raise SolverError(
                 f"QP solver {solver!r} is not available; installed: "
-                f"{sorted(qpsolvers.available_solvers)}"
+                f"{sorted(qpsolvers.available_solvers)}{hint}"
             )
         self.solver = solver
         self._options: dict[str, object] = dict(_TIGHT_OPTIONS.get(solver, {}))

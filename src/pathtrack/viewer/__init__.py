@@ -27,7 +27,10 @@ origin, so the scene is shifted to put the point of interest there.
 process this viewer started.
 """
 
+from pathtrack._optional import require
 from pathtrack._signals import deferred_signals
+
+require("viewer")
 
 with deferred_signals():  # trimesh's import swallows a Ctrl-C (it catches BaseException)
     from pathtrack.viewer._common import (
