@@ -541,9 +541,12 @@ def _execute(points: Sequence[RunPoint], base: Mapping[str, Any], base_dir: str,
 
     cluster = None
     if scheduler is None:
-        # on this machine only (no port open to the network), no dashboard
+        # on this machine only (no port open to the network); the scheduler's HTTP
+        # server (health and metrics, no dashboard without bokeh) on a free local port,
+        # not on 8787 (a second sweep then warned that the port was taken)
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, host="127.0.0.1", dashboard_address=None)
+                               processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0")
         client = Client(cluster)
     else:
         try:
