@@ -243,26 +243,38 @@ def test_play_serves_the_viewer_and_ends_cleanly(paper_run):
     assert not _port_open(web_port) and not _port_open(zmq_port)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_stopping_play_stops_its_server(paper_run, signum):
-    command = [*_play_command(), str(paper_run[0]), "--no-browser", "--loop"]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+@contextlib.contextmanager
+def _playing(*args: str) -> Iterator[tuple[subprocess.Popen, int, int]]:
+    """``pathtrack play ARGS`` running: the process, its web port and its server's pid
+    (from the first line it prints); killed on the way out if still running."""
+    proc = subprocess.Popen([*_play_command(), *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     try:
         match = re.search(r"127\.0\.0\.1:(\d+)/static/.*server pid (\d+)",
                           _read_line(proc, timeout=60))
         assert match
-        web_port, pid = int(match[1]), int(match[2])
-        time.sleep(0.5)  # playing, in a loop without end
-        assert proc.poll() is None and _alive(pid)
-        proc.send_signal(signum)  # Ctrl-C, or what a service manager or `kill` sends
-        out, err = proc.communicate(timeout=30)
+        yield proc, int(match[1]), int(match[2])
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 130, err
+
+
+def _stop(proc: subprocess.Popen, signum: int, web_port: int, pid: int) -> None:
+    """Signal ``play``; it must exit 130 with "stopped", leaving no server, no port."""
+    proc.send_signal(signum)  # Ctrl-C, or what a service manager or `kill` sends
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "Traceback" not in err, err
     assert "stopped" in out
     assert not _alive(pid) and not _port_open(web_port)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_stopping_play_stops_its_server(paper_run, signum):
+    with _playing(str(paper_run[0]), "--no-browser", "--loop") as (proc, web_port, pid):
+        time.sleep(0.5)  # playing, in a loop without end
+        assert proc.poll() is None and _alive(pid)
+        _stop(proc, signum, web_port, pid)
 
 
 def test_play_writes_a_standalone_page(tmp_path, paper_run, capsys):
@@ -309,28 +321,14 @@ def test_run_file_errors_say_what_is_wrong_and_how_to_fix_it(tmp_path, paper_run
 def test_play_keeps_serving_after_the_end_until_signalled(paper_run):
     """Without --once the page stays live after the clip (a URL that was dead when a
     user opened it), until Ctrl-C; then nothing is left behind."""
-    command = [*_play_command(), str(paper_run[0]), "--no-browser", "--speed", "4"]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        match = re.search(r"127\.0\.0\.1:(\d+)/static/.*server pid (\d+)",
-                          _read_line(proc, timeout=60))
-        assert match
-        web_port, pid = int(match[1]), int(match[2])
+    with _playing(str(paper_run[0]), "--no-browser", "--speed", "4") as (proc, web_port, pid):
         lines = [_read_line(proc, timeout=30) for _ in range(2)]
         assert "played" in lines[-1] and "until Ctrl-C" in lines[-1], lines
         time.sleep(1.0)  # 0.88 s of rollout at speed 4 ended long ago
         assert proc.poll() is None and _alive(pid) and _port_open(web_port)
         with urllib.request.urlopen(f"http://127.0.0.1:{web_port}/static/", timeout=10) as r:
             assert r.status == 200
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 130 and "Traceback" not in err, err
-    assert "stopped" in out
-    assert not _alive(pid) and not _port_open(web_port)
+        _stop(proc, signal.SIGINT, web_port, pid)
 
 
 def test_play_once_exits_at_the_end(paper_run):
