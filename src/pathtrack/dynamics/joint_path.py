@@ -122,11 +122,28 @@ def solve_ik_point(
     Raises:
         KinematicsError: If Newton does not reach the tolerance.
     """
+    return _newton(robot, space, target, q_seed, settings, damped=damped, s=s,
+                   null_rows=null_rows)[0]
+
+
+def _newton(
+    robot: RobotModel,
+    space: OperationalSpace,
+    target: FloatArray,
+    q_seed: FloatArray,
+    settings: IKSettings,
+    *,
+    damped: bool = False,
+    s: float | None = None,
+    null_rows: tuple[FloatArray, FloatArray] | None = None,
+) -> tuple[FloatArray, tuple[FloatArray, FloatArray]]:
+    """:func:`solve_ik_point`, also returning the tool's point and Jacobian at the
+    solution (the last iteration computed them: the joint path's derivatives reuse them)."""
     q = np.array(q_seed, dtype=float)
     residual = math.inf
     lam2 = settings.damping**2
     for _ in range(settings.max_iterations):
-        y, J2 = robot.tool_point_and_jacobian(q, space)
+        y, J2 = tool = robot.tool_point_and_jacobian(q, space)
         error = difference(space, y, target)
         if null_rows is not None:
             C, q0 = null_rows
@@ -134,7 +151,7 @@ def solve_ik_point(
             J2 = np.vstack([J2, C])
         residual = float(np.max(np.abs(error)))
         if residual <= settings.tolerance:
-            return q
+            return q, tool
         if damped:
             step = J2.T @ np.linalg.solve(J2 @ J2.T + lam2 * np.eye(J2.shape[0]), error)
         else:
@@ -331,15 +348,15 @@ def compute_joint_path(
             J2 = robot.tool_point_and_jacobian(q, coords.space)[1]
             C = frozen(np.linalg.svd(J2)[2][J2.shape[0]:].copy())  # (nv - m, nv)
             null = (C, q.copy())
-        q = solve_ik_point(robot, coords.space, coords.path_point(float(s_grid[0])), q,
-                           settings, s=float(s_grid[0]), null_rows=null)
+        q, tool = _newton(robot, coords.space, coords.path_point(float(s_grid[0])), q,
+                          settings, s=float(s_grid[0]), null_rows=null)
         for i, s in enumerate(s_grid):
             s = float(s)
             if i > 0:
                 ds = s - float(s_grid[i - 1])
                 predicted = robot.integrate(q, dQ[i - 1] * ds + 0.5 * ddQ[i - 1] * ds * ds)
-                q = solve_ik_point(robot, coords.space, coords.path_point(s), predicted,
-                                   settings, s=s, null_rows=null)
+                q, tool = _newton(robot, coords.space, coords.path_point(s), predicted,
+                                  settings, s=s, null_rows=null)
                 jump = float(np.linalg.norm(robot.difference(predicted, q)))
                 step = float(np.linalg.norm(dQ[i - 1])) * abs(ds)
                 if jump > 0.5 * step + 1e-6:
@@ -350,7 +367,7 @@ def compute_joint_path(
                         "is too coarse",
                         s=s,
                     )
-            dq, ddq = dynamics.joint_derivatives(q, s, C)
+            dq, ddq = dynamics.joint_derivatives(q, s, C, tool=tool)  # the same kinematics
             Q[i], dQ[i], ddQ[i] = q, dq, ddq
     except PathDomainError as exc:
         raise KinematicsError(f"the path leaves the domain of its coordinates: {exc}",

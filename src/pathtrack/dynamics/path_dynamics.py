@@ -225,14 +225,21 @@ class PathDynamics:
         return PathState(p, pd, J, H, Jdot_v, M, b, M_tilde, b_tilde,
                          robot.tau_min - b_tilde, robot.tau_max - b_tilde, Z, J_Minv)
 
-    def path_jacobian(self, q: FloatArray, s_hint: float | None) -> tuple[FloatArray, FloatArray]:
-        """Return ``(p, J)`` at ``q``: path coordinates (m,) and ``dp/dtheta`` (m, nv)."""
-        y, J2 = self.robot.tool_point_and_jacobian(q, self.space)
+    def path_jacobian(self, q: FloatArray, s_hint: float | None,
+                      tool: tuple[FloatArray, FloatArray] | None = None
+                      ) -> tuple[FloatArray, FloatArray]:
+        """Return ``(p, J)`` at ``q``: path coordinates (m,) and ``dp/dtheta`` (m, nv).
+
+        ``tool``: the tool's operational point and Jacobian at ``q`` when already
+        computed (``robot.tool_point_and_jacobian``), to save that kinematics pass.
+        """
+        y, J2 = self.robot.tool_point_and_jacobian(q, self.space) if tool is None else tool
         p = self.coords.to_path(y, s_hint)
         return p, inv(self.coords.jacobian(p)) @ J2
 
     def joint_derivatives(
-        self, q: FloatArray, s: float, null_rows: FloatArray | None = None
+        self, q: FloatArray, s: float, null_rows: FloatArray | None = None, *,
+        tool: tuple[FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """Return ``(q', q'')``, the first two derivatives of the joint path in ``s``.
 
@@ -245,6 +252,7 @@ class PathDynamics:
             q: A configuration on the path, shape ``(nq,)``.
             s: Its path parameter (hint for the branch).
             null_rows: ``C``, shape ``(nv - m, nv)``; required when ``nv > m``.
+            tool: The tool's point and Jacobian at ``q``, if already computed.
 
         Returns:
             ``dq/ds`` and ``d2q/ds2``, each shape ``(nv,)``.
@@ -252,7 +260,7 @@ class PathDynamics:
         Raises:
             ModelError: If the arm is redundant and ``null_rows`` is missing.
         """
-        p, J = self.path_jacobian(q, s)
+        p, J = self.path_jacobian(q, s, tool)
         m = J.shape[0]
         if self.redundancy:
             if null_rows is None or np.shape(null_rows) != (self.redundancy, J.shape[1]):
