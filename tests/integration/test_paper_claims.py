@@ -41,12 +41,17 @@ def _after(result, setup, t0=0.1):
     return max_path_error_after(result.rollout, dynamics.robot, dynamics.coords, t0=t0)
 
 
-def test_with_friction_the_proposed_method_stays_on_the_path(results):
+def test_with_friction_the_proposed_method_stays_on_the_path(results, setup):
+    """Measured: 0.014 mm and 0.875 s (1.153 x the plan's 0.7588 s: friction costs time);
+    conventional 43.1 mm. Bounds: about 3 x the error, and the time within 1.2 x (eq 23
+    with sd_n - sd in place of the squares took 1.231 s)."""
+    _, plan = setup
     proposed = results[("friction", "proposed", "default")].summary
     conventional = results[("friction", "conventional", "default")].summary
-    assert proposed.max_path_error_mm <= 1.5
-    assert conventional.max_path_error_mm >= 20 * proposed.max_path_error_mm
+    assert proposed.max_path_error_mm <= 0.05
+    assert conventional.max_path_error_mm >= 20.0
     assert proposed.finished
+    assert plan.duration < proposed.completion_time_s <= 1.2 * plan.duration
 
 
 def test_initial_error_is_suppressed_within_0_1_s(results, setup):
@@ -56,12 +61,15 @@ def test_initial_error_is_suppressed_within_0_1_s(results, setup):
     assert _after(proposed, setup) <= 0.05
     assert _after(conventional, setup) >= 50.0  # the conventional method expands the error
     assert proposed.summary.finished
+    # measured 0.789 s, 1.040 x the plan: the time axis stretches while the error goes
+    _, plan = setup
+    assert plan.duration < proposed.summary.completion_time_s <= 1.1 * plan.duration
 
 
 def test_undisturbed_run_is_on_the_path_and_takes_the_minimum_time(results, setup):
     _, plan = setup
     proposed = results[("nominal", "proposed", "default")].summary
-    assert proposed.max_path_error_mm <= 0.5
+    assert proposed.max_path_error_mm <= 0.05  # measured 0.013 mm
     assert proposed.finished
     assert abs(proposed.completion_time_s - plan.duration) <= 0.01 * plan.duration
 
@@ -122,3 +130,21 @@ def test_reset_and_same_inputs_give_the_same_rollout(setup):
     second = runs.run(spec, dynamics, plan).rollout
     np.testing.assert_array_equal(first.q, second.q)
     np.testing.assert_array_equal(first.tau, second.tau)
+
+
+def test_the_papers_controller_on_its_model_alone_with_friction(setup):
+    """Correction off: eq (23)'s speed law on the nominal model, against friction it
+    does not know. Measured: 1.45 mm (the README's figure) and 1.086 s. With
+    Ks (sd_n - sd) in place of Ks (sd_n^2 - sd^2) the run took 1.212 s (the model
+    correction hides that bug: 0.875 s either way with it on)."""
+    from pathtrack.control.estimation import CorrectionSettings
+
+    dynamics, plan = setup
+    spec = next(s for s in runs.paper_runs(controllers=(runs.ControllerKind.PROPOSED,),
+                                           gains=(runs.DEFAULT_GAINS,), cases=("friction",)))
+    result = runs.run(dataclasses.replace(spec, correction=CorrectionSettings(enabled=False)),
+                      dynamics, plan)
+    summary = result.summary
+    assert summary.end_reason == "arrived"
+    assert 1.0 < summary.max_path_error_mm <= 2.0
+    assert 1.05 * plan.duration < summary.completion_time_s <= 1.12  # measured 1.086 s

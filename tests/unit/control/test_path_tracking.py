@@ -123,12 +123,13 @@ def test_final_braking_never_stops_short_of_the_end(paper):
 @pytest.mark.parametrize("coupled", [False, True], ids=["diagonal", "coupled"])
 def test_gain_matrices_act_as_matrices_in_eq_20(coupled):
     """planar3 (two normal components): x accelerates by Kp (x_d - x) - Kv xd exactly,
-    with diagonal gains (applied on floats) and with coupled matrices."""
+    with diagonal gains (applied on floats) and with coupled matrices, not symmetric
+    (a transposed Kv or Kp would pass with symmetric ones)."""
     experiment = load_experiment("planar3")
     dynamics = PathDynamics(experiment.robot, experiment.coords)
     plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=300)).plan(experiment.q_start)
     if coupled:
-        Kp, Kv = np.array([[1e4, 3e3], [3e3, 2e4]]), np.array([[200.0, 60.0], [60.0, 300.0]])
+        Kp, Kv = np.array([[1e4, 3e3], [0.0, 2e4]]), np.array([[200.0, 60.0], [0.0, 300.0]])
     else:
         Kp, Kv = np.diag([1e4, 2e4]), np.diag([200.0, 300.0])
     gains = TrackingGains(kp=Kp, kv=Kv, ki=0.0)

@@ -126,13 +126,32 @@ def test_completion_saturation_and_peak_torque():
     assert unfinished.peak_torque_ratio == 0.0
 
 
+def test_peak_torque_ratio_uses_the_limit_on_the_side_of_the_torque():
+    """With limits [-2, 1] and [-1, 0.5] N m, -2 and 0.5 N m are each at their limit
+    (a ratio against tau_max for negative torques would say 2)."""
+    robot = load_robot("planar2", torque_limits=[[-2.0, 1.0], [-1.0, 0.5]])
+    K = 4
+    q = np.tile(_ik_planar2(CENTER + [RADIUS, 0.0]), (K, 1))
+    tau = np.array([[-2.0, 0.5], [0.5, -0.5], [-1.0, 0.25], [0.0, 0.0]])
+    summary = summarize(_rollout(q, tau=tau), robot, PolarCircle(CENTER, RADIUS))
+    assert summary.peak_torque_ratio == pytest.approx(1.0)
+    half = summarize(_rollout(q, tau=tau * 0.5), robot, PolarCircle(CENTER, RADIUS))
+    assert half.peak_torque_ratio == pytest.approx(0.5)
+    tau[1, 0] = 0.8  # 0.8 of the upper limit 1, but 0.4 of |tau_min| = 2
+    tau[0] = [-1.0, 0.1]  # 0.5 and 0.2
+    tau[2] = [0.0, -0.7]  # 0.7 of |tau_min| = 1, but 1.4 of tau_max = 0.5
+    mixed = summarize(_rollout(q, tau=tau), robot, PolarCircle(CENTER, RADIUS))
+    assert mixed.peak_torque_ratio == pytest.approx(0.8)
+
+
 def test_to_dict_is_strict_json():
     summary = summarize(_circle_run(np.full(20, 0.001)), _robot(), PolarCircle(CENTER, RADIUS))
     data = summary.to_dict()
     assert data["completion_time_s"] is None and data["max_orientation_error_deg"] is None
     assert data["max_path_error_mm"] == pytest.approx(1.0)
     text = json.dumps(data, allow_nan=False)
-    assert RunSummary(**{k: (math.nan if v is None else v) for k, v in json.loads(text).items()})
+    rebuilt = RunSummary(**{k: (math.nan if v is None else v) for k, v in json.loads(text).items()})
+    assert rebuilt.to_dict() == data  # every field survives the JSON round trip
 
 
 class _HeadingLine(PathCoordinates):
