@@ -61,7 +61,7 @@ def test_01_paper_experiment(tmp_path):
     assert number(r"minimum time once around the circle: ([\d.]+) s", out) == pytest.approx(
         0.7588, abs=2e-3)
     error = number(r"max path error: ([\d.]+) mm", out)
-    assert 0.0 < error < 5.0  # friction it does not model; the paper's Fig. 9 scale
+    assert 0.0 < error < 0.05  # friction it does not model; measured 0.014 mm
     assert "finished: True" in out
     assert (tmp_path / "paper_friction_proposed.npz").stat().st_size > 10_000
 
@@ -85,8 +85,8 @@ def test_02_custom_urdf_frenet(tmp_path):
 
 def test_03_ur5_circle(tmp_path):
     out = run_example("03_ur5_circle.py", tmp_path)
-    assert number(r"max path error: ([\d.]+) mm", out) < 20.0
-    assert number(r"max orientation error: ([\d.]+) deg", out) < 2.0
+    assert number(r"max path error: ([\d.]+) mm", out) < 0.1  # measured 0.037 mm
+    assert number(r"max orientation error: ([\d.]+) deg", out) < 0.02  # measured 0.0063
     assert "finished: True" in out
     assert (tmp_path / "ur5_circle.npz").is_file()
 
@@ -96,8 +96,9 @@ def test_04_compare_controllers(tmp_path):
     rows = {m[1]: float(m[2]) for m in re.finditer(r"^(\w+)\s+([\d.]+)\s", out, re.MULTILINE)
             if m[1] in ("proposed", "conventional", "time_scaling")}
     assert set(rows) == {"proposed", "conventional", "time_scaling"}, out
-    assert rows["proposed"] < 5.0 and rows["time_scaling"] < 5.0
-    assert rows["conventional"] > 5 * rows["proposed"]  # clipped torques leave the path
+    # measured: proposed 0.014 mm, time scaling 1.55 mm, conventional 43.1 mm
+    assert rows["proposed"] < 0.05 and 0.5 < rows["time_scaling"] < 3.0
+    assert rows["conventional"] > 20.0  # clipped torques leave the path
     figure = tmp_path / "compare_controllers.png"
     assert figure.stat().st_size > 20_000
     assert len(list(tmp_path.glob("friction_*.npz"))) == 3

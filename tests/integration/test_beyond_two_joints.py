@@ -12,7 +12,9 @@ from pathtrack.dynamics import PathDynamics
 from pathtrack.experiment import load_experiment
 from pathtrack.planning.planner import MinTimePlanner, PlannerSettings, resample_torques
 
-BOUNDS_MM = {"planar3": 20.0, "ur5": 15.0}
+#: Bounds on the proposed controller's path error, about 3 x what was measured
+#: (planar3 0.0158 mm, ur5 0.0368 mm; the conventional one: 38.9 and 134 mm).
+BOUNDS_MM = {"planar3": 0.05, "ur5": 0.1}
 
 
 @pytest.fixture(scope="module", params=sorted(BOUNDS_MM))
@@ -38,7 +40,7 @@ def test_proposed_reaches_the_end_with_a_bounded_error(case):
     conventional = results["conventional"].summary
     assert proposed.finished
     assert proposed.max_path_error_mm < BOUNDS_MM[name]
-    assert conventional.max_path_error_mm > 2 * proposed.max_path_error_mm
+    assert conventional.max_path_error_mm > 20.0
     tau = results["proposed"].rollout.tau_cmd
     robot = dynamics.robot
     assert np.all(tau <= robot.tau_max * (1 + 1e-12)) and np.all(tau >= robot.tau_min * (1 + 1e-12))

@@ -42,11 +42,14 @@ def test_demo_runs_the_nominal_case_and_writes_the_summaries(tmp_path, capsys):
     assert len(data["runs"]) == 4
     by_key = {(r["controller"], r["gains"]["kp"]): r for r in data["runs"]}
     proposed = by_key[("proposed", 10000.0)]
-    assert proposed["max_path_error_mm"] < 0.5 and proposed["finished"]
-    assert by_key[("conventional", 10000.0)]["max_path_error_mm"] > 10
-    for key in ("rms_path_error_mm", "completion_time_s", "saturated_fraction",
-                "peak_torque_ratio"):
-        assert key in proposed
+    # the demo table's nominal row (tests/data/paper_demo_table.txt): 0.013 mm, 0.004 mm
+    # rms, 0.761 s, 20 % of the steps saturated, peak 1.0000; conventional 32.2 mm
+    assert proposed["max_path_error_mm"] < 0.05 and proposed["finished"]
+    assert by_key[("conventional", 10000.0)]["max_path_error_mm"] > 20
+    assert proposed["rms_path_error_mm"] < proposed["max_path_error_mm"]
+    assert proposed["completion_time_s"] == pytest.approx(0.761, abs=0.002)
+    assert 0.1 < proposed["saturated_fraction"] < 0.3
+    assert proposed["peak_torque_ratio"] == pytest.approx(1.0, abs=1e-4)
     from pathtrack.sim import Rollout
 
     saved = Rollout.load(runs_dir / "nominal_proposed_kp10000.npz")

@@ -124,6 +124,17 @@ def _port_open(port: int) -> bool:
         return sock.connect_ex(("127.0.0.1", port)) == 0
 
 
+def _closes(port: int, timeout: float = 10.0) -> bool:
+    """Whether ``port`` stops accepting within ``timeout`` s (polled: the kernel closes a
+    dead process's sockets as it reaps it, not at once)."""
+    end = time.monotonic() + timeout
+    while _port_open(port):
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.05)
+    return True
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -240,7 +251,7 @@ def test_play_serves_the_viewer_and_ends_cleanly(paper_run):
     assert "played nominal_conventional.npz" in out
     assert 3.0 < elapsed < 30.0  # --loop went on until --duration-limit
     assert not _alive(pid)
-    assert not _port_open(web_port) and not _port_open(zmq_port)
+    assert _closes(web_port) and _closes(zmq_port)
 
 
 @contextlib.contextmanager
@@ -266,7 +277,7 @@ def _stop(proc: subprocess.Popen, signum: int, web_port: int, pid: int) -> None:
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 130 and "Traceback" not in err, err
     assert "stopped" in out
-    assert not _alive(pid) and not _port_open(web_port)
+    assert not _alive(pid) and _closes(web_port)
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])

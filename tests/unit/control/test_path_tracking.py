@@ -75,11 +75,12 @@ def test_a_failing_qp_falls_back_to_a_safe_command_and_says_so(paper, monkeypatc
     robot = dynamics.robot
     assert np.all(result.rollout.tau_cmd <= robot.tau_max * (1 + 1e-12))
     assert np.all(result.rollout.tau_cmd >= robot.tau_min * (1 + 1e-12))
-    # the safe command still pulls the arm towards the path
+    # the safe command still pulls the arm onto the path: from the imposed 15 mm to
+    # 0.043 mm after 0.15 s (measured; bound with a margin of about 2)
     assert result.summary.max_path_error_mm == pytest.approx(15.0, abs=0.01)
     from pathtrack.metrics import max_path_error_after
 
-    assert max_path_error_after(result.rollout, robot, dynamics.coords, t0=0.15) < 15.0
+    assert max_path_error_after(result.rollout, robot, dynamics.coords, t0=0.15) < 0.1
 
 
 def test_osqp_works_and_keeps_the_torques_within_the_limits(paper):

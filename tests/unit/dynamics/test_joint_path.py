@@ -60,10 +60,12 @@ def test_planar2_keeps_the_elbow_branch_of_the_seed():
 def test_path_out_of_reach_names_the_s_where_it_fails():
     robot = load_robot("planar2")  # reach 0.6 m
     dynamics = PathDynamics(robot, PolarCircle([0.45, 0.0], 0.2))  # goes out to 0.65 m
+    grid = np.linspace(-np.pi / 2, np.pi / 2, 101)
     with pytest.raises(KinematicsError, match=r"s = .* out of the arm's reach") as info:
-        compute_joint_path(dynamics, np.linspace(-np.pi / 2, np.pi / 2, 101) + np.pi / 2 * 0,
-                           [-0.3, 0.6])
-    assert info.value.s is not None
+        compute_joint_path(dynamics, grid, [-0.3, 0.6])
+    # the first node whose point lies beyond the 0.6 m reach (s = -0.848)
+    reach = np.hypot(0.45 + 0.2 * np.cos(grid), 0.2 * np.sin(grid))
+    assert info.value.s == pytest.approx(grid[np.argmax(reach > 0.6)], abs=1e-12)
 
 
 def test_interpolation_between_nodes_matches_the_exact_ik(joint_path_case):

@@ -89,7 +89,8 @@ def test_condition_limit_is_the_frobenius_condition_number():
     q = np.array([-0.4, 1.2])
     J = PathDynamics(robot, coords).state(q, np.zeros(2), s_hint=None).J
     cond = np.linalg.cond(J, "fro")
-    assert PathDynamics(robot, coords, cond_max=cond * (1 + 1e-9)).state(q, np.zeros(2), None)
+    at_the_bound = PathDynamics(robot, coords, cond_max=cond * (1 + 1e-9))
+    np.testing.assert_array_equal(at_the_bound.state(q, np.zeros(2), None).J, J)
     with pytest.raises(KinematicsError, match=rf"condition number {cond:.3g} > "):
         PathDynamics(robot, coords, cond_max=cond * (1 - 1e-9)).state(q, np.zeros(2), None)
 
