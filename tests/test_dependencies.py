@@ -32,6 +32,7 @@ NOT_IMPORTED = {
     "tomli": "the TOML reader before Python 3.11",
     "quadprog": "a QP backend qpsolvers loads by name (tests compare solvers)",
     "ruff": "the linter .ci/run runs",
+    "mutmut": "the mutation tool benchmarks/mutation.py runs",
 }
 
 

@@ -1,0 +1,96 @@
+"""Mutation testing of the core with mutmut: run it before a large change.
+
+mutmut plants one small bug at a time (an operator flipped, a constant changed, a call
+dropped) and runs the tests that cover the mutated function; a mutant the tests do not
+catch is a survivor: a test to write, or an equivalent mutant to explain in
+docs/DEVELOPING.md. Not part of .ci/run (far too slow for it).
+
+    pip install -e ".[test,mutation]"
+    python benchmarks/mutation.py                       # the core modules, the unit tests
+    python benchmarks/mutation.py --modules src/pathtrack/metrics.py \\
+        --tests tests/unit/sim --json out/mutation.json
+
+The run happens in a copy of the repository (mutmut writes ``mutants/`` beside the
+sources), so the working tree is left alone. The report gives the counts, the score
+(killed / (total - no tests)) and every survivor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The core modules issue 15 names.
+CORE = ["src/pathtrack/dynamics", "src/pathtrack/control", "src/pathtrack/planning",
+        "src/pathtrack/paths", "src/pathtrack/sim/plant.py", "src/pathtrack/metrics.py",
+        "src/pathtrack/robot/model.py"]
+
+
+def _copy(folder: Path) -> None:
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, check=True, capture_output=True,
+                           text=True).stdout.split()
+    for name in files:
+        target = folder / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if (ROOT / name).is_file():
+            shutil.copy2(ROOT / name, target)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--modules", nargs="+", default=CORE, help="files or folders to mutate")
+    parser.add_argument("--tests", nargs="+", default=["tests/unit"],
+                        help="the tests that run against each mutant")
+    parser.add_argument("--max-children", type=int, default=2, help="parallel mutants")
+    parser.add_argument("--json", default=None, help="write the report here")
+    args = parser.parse_args(argv)
+    mutmut = shutil.which("mutmut") or str(Path(sys.executable).parent / "mutmut")
+    if not Path(mutmut).exists():
+        raise SystemExit('mutmut is not installed: pip install -e ".[mutation]"')
+    with tempfile.TemporaryDirectory(prefix="pathtrack-mutation-") as folder:
+        work = Path(folder)
+        _copy(work)
+        config = ("\n[tool.mutmut]\n"
+                  f"source_paths = {json.dumps(args.modules)}\n"
+                  f"pytest_add_cli_args_test_selection = {json.dumps(args.tests)}\n"
+                  'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n')
+        with open(work / "pyproject.toml", "a") as stream:
+            stream.write(config)
+        start = time.perf_counter()
+        subprocess.run([mutmut, "run", "--max-children", str(args.max_children)], cwd=work,
+                       check=False)
+        elapsed = time.perf_counter() - start
+        subprocess.run([mutmut, "export-cicd-stats"], cwd=work, check=True,
+                       capture_output=True)
+        stats = json.loads((work / "mutants" / "mutmut-cicd-stats.json").read_text())
+        listing = subprocess.run([mutmut, "results"], cwd=work, check=True,
+                                 capture_output=True, text=True).stdout
+    survivors = sorted(line.split(":")[0].strip() for line in listing.splitlines()
+                       if line.strip().endswith(": survived"))
+    tested = stats["total"] - stats["no_tests"] - stats["skipped"]
+    score = stats["killed"] / tested if tested else float("nan")
+    report = {"modules": args.modules, "tests": args.tests, "elapsed_s": round(elapsed, 1),
+              **{k: stats[k] for k in ("total", "killed", "survived", "timeout",
+                                       "suspicious", "no_tests", "skipped")},
+              "score": score, "survivors": survivors}
+    print(f"{stats['total']} mutants in {elapsed:.0f} s: {stats['killed']} killed, "
+          f"{stats['survived']} survived, {stats['timeout']} timed out, {stats['no_tests']} "
+          f"without tests; score {100 * score:.1f} %")
+    for name in survivors:
+        print(f"  survived: {name}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
