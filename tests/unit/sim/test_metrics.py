@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -211,3 +212,17 @@ def test_metrics_reject_mismatched_inputs():
         path_errors(_rollout(np.zeros((2, 3))), _robot("planar3"), _HeadingLine(position_dim=3))
     with pytest.raises(ValueError, match="empty"):
         summarize(_rollout(np.zeros((0, 2))), _robot(), PolarCircle(CENTER, RADIUS))
+
+
+def test_times_count_from_the_first_sample_not_from_zero():
+    """A rollout that starts at t = 0.5 s (a run resumed, a window of one): completion
+    and simulated time are spans, not clock readings."""
+    K = 10
+    q = np.tile(_ik_planar2(CENTER + [RADIUS, 0.0]), (K, 1))
+    status = np.full(K, int(ControlStatus.OK))
+    status[7] = ControlStatus.FINISHED
+    run = _rollout(q, status=status, finished=True, dt=0.01)
+    late = dataclasses.replace(run, t=run.t + 0.5)
+    summary = summarize(late, _robot(), PolarCircle(CENTER, RADIUS))
+    assert summary.completion_time_s == pytest.approx(0.07)
+    assert summary.simulated_time_s == pytest.approx(0.09)
