@@ -57,8 +57,11 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="pathtrack-mutation-") as folder:
         work = Path(folder)
         _copy(work)
+        # the whole package beside the mutated files (else a partly copied subpackage,
+        # such as pathtrack.sim without its __init__, shadows the real one)
         config = ("\n[tool.mutmut]\n"
                   f"source_paths = {json.dumps(args.modules)}\n"
+                  'also_copy = ["src/pathtrack"]\n'
                   f"pytest_add_cli_args_test_selection = {json.dumps(args.tests)}\n"
                   'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n')
         with open(work / "pyproject.toml", "a") as stream:
