@@ -382,3 +382,25 @@ def test_plant_uses_its_own_model_and_data():
     a_heavy = Plant(heavy).acceleration(q, v, tau)
     assert np.all(np.abs(a_heavy) < np.abs(a_light))
     assert_allclose(a_heavy, np.linalg.solve(heavy.mass_matrix(q), tau), rtol=1e-12)
+
+
+@pytest.mark.parametrize("gamma", ["none", "diagonal", "full"])
+@pytest.mark.parametrize("with_friction", [False, True])
+def test_every_friction_path_gives_aba_of_the_torque_less_friction(gamma, with_friction):
+    """The plant picks a fast path for the friction it has (none, diagonal or full model
+    Gamma, with or without joint friction); each must equal the one formula
+    aba(q, v, tau - Gamma v - coulomb tanh(v / eps) - viscous v)."""
+    matrix = {"none": None, "diagonal": [0.3, 0.2], "full": [[0.3, 0.1], [0.05, 0.2]]}[gamma]
+    robot = load_robot("planar2", friction=matrix)
+    friction = JointFriction(coulomb=[0.2, 0.1], viscous=[0.4, 0.25], smoothing=0.02) \
+        if with_friction else None
+    plant = Plant(robot, Disturbances(friction=friction))
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q, v, tau = rng.uniform(-1, 1, 2), rng.uniform(-2, 2, 2), rng.uniform(-1, 1, 2)
+        tau_f = robot.friction @ v
+        if friction is not None:
+            tau_f = tau_f + np.array([0.2, 0.1]) * np.tanh(v / 0.02) + np.array([0.4, 0.25]) * v
+        expected = pin.aba(robot.model, robot.data, q, v, tau - tau_f)
+        assert_allclose(plant.acceleration(q, v, tau), expected, rtol=1e-12, atol=1e-12)
+        assert_allclose(plant.friction_torque(v), tau_f, rtol=1e-12, atol=1e-15)
