@@ -32,6 +32,11 @@ def is_number(value: object) -> bool:
         value, (bool, np.bool_))
 
 
+def is_finite_number(value: object) -> bool:
+    """:func:`is_number`, and finite."""
+    return is_number(value) and math.isfinite(value)  # type: ignore[arg-type]
+
+
 def is_integer(value: object) -> bool:
     """True for an int (also NumPy's), not for a bool."""
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
@@ -102,7 +107,7 @@ class Table:
         """
         value = self.values.get(key, default)
         bounds = _range(low, high, low_open, high_open)
-        if not (is_number(value) and math.isfinite(value)
+        if not (is_finite_number(value)
                 and _within(float(value), low, high, low_open, high_open)):
             kind = f"{what}, a finite number" if what else "a finite number"
             raise self.fail(key, " ".join(filter(None, [kind, bounds])))
@@ -150,8 +155,7 @@ class Table:
         if given."""
         value = self.values.get(key, list(default))
         if not (isinstance(value, list) and (size is None or len(value) == size)
-                and all(is_number(v) and math.isfinite(v) and (low is None or v >= low)
-                        for v in value)):
+                and all(is_finite_number(v) and (low is None or v >= low) for v in value)):
             count = f"{size} " if size is not None else ""
             bound = f" >= {low:g}" if low is not None else ""
             raise self.fail(key, f"a list of {count}finite numbers{bound}{what}")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-import math
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -21,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from pathtrack import paths
-from pathtrack._config import Table, is_number, table_of
+from pathtrack._config import Table, is_finite_number, is_number, table_of
 from pathtrack.arrays import FloatArray
 from pathtrack.exceptions import ConfigError, PathtrackError
 from pathtrack.paths.base import PathCoordinates
@@ -212,7 +211,7 @@ def _build_robot(table: Table, folder: Path | None = None) -> RobotModel:
     locked = table.values.get("locked_joints")
     if locked is not None and not (
             (isinstance(locked, list) and all(isinstance(v, str) for v in locked))
-            or (isinstance(locked, Mapping) and all(_is_num(v) for v in locked.values()))):
+            or (isinstance(locked, Mapping) and all(is_finite_number(v) for v in locked.values()))):
         raise table.fail("locked_joints", "a list of joint names, or a table joint = value")
     tool_frame = table.string("tool_frame", "") or None
     return load_robot(
@@ -227,19 +226,16 @@ def _build_robot(table: Table, folder: Path | None = None) -> RobotModel:
     )
 
 
-def _is_num(value: object) -> bool:
-    return is_number(value) and math.isfinite(value)  # type: ignore[arg-type]
-
-
 def _is_torque_limits(value: object) -> bool:
     """A list of numbers, a list of number pairs, or a mapping to either."""
     def limit(v: object) -> bool:
-        return _is_num(v) or (isinstance(v, list) and len(v) == 2 and all(map(_is_num, v)))
+        return is_finite_number(v) or (isinstance(v, list) and len(v) == 2
+                                       and all(map(is_finite_number, v)))
 
     if isinstance(value, Mapping):
         return all(limit(v) for v in value.values())
     return isinstance(value, list) and bool(value) and (
-        all(map(_is_num, value)) or all(isinstance(v, list) and limit(v) for v in value))
+        all(map(is_finite_number, value)) or all(isinstance(v, list) and limit(v) for v in value))
 
 
 # ------------------------------------------------------------------------ paths
@@ -453,7 +449,7 @@ def build_uncertainty(table: Mapping[str, Any]) -> UncertaintySet:
         if not (isinstance(value, list) and value):
             raise values.fail("link_mass_scale", UNCERTAINTY_KEYS["link_mass_scale"])
         for j, pair in enumerate(value):
-            if not (isinstance(pair, list) and len(pair) == 2 and all(map(_is_num, pair))):
+            if not (isinstance(pair, list) and len(pair) == 2 and all(map(is_finite_number, pair))):
                 raise ConfigError(f"{where}.link_mass_scale[{j}]: expected a pair [lo, hi] of "
                                   f"mass factors [-], got {pair!r}")
         kwargs["link_mass_scale"] = tuple((float(a), float(b)) for a, b in value)

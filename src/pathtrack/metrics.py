@@ -221,9 +221,7 @@ def peak_torque_ratio(rollout: Rollout, robot: RobotModel) -> float:
         raise ShapeError(f"rollout has nv = {rollout.nv} but robot {robot.name!r} has {robot.nv}")
     if not len(rollout):
         return math.nan
-    tau = rollout.tau  # (K, nv)
-    ratio = np.where(tau >= 0, tau / robot.tau_max, tau / robot.tau_min)
-    return float(np.max(ratio))
+    return float(np.max(robot.torque_ratio(rollout.tau)))
 
 
 def summarize(

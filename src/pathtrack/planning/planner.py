@@ -467,7 +467,6 @@ def resample_torques(
         Q[i], Qd[i], Qdd[i] = q, dq * sd, dq * sdd + ddq * sd * sd
         tau[i] = pin.rnea(robot.model, robot.data, q, Qd[i], Qdd[i])
     check_position_limits(robot, Q, samples.s)
-    limits = np.where(tau >= 0, robot.tau_max, -robot.tau_min)
-    peak = float(np.max(np.abs(tau) / limits)) if k else 0.0
+    peak = float(np.max(robot.torque_ratio(tau))) if k else 0.0
     return TorqueSamples(t=samples.t, s=samples.s, sd=samples.sd, sdd=samples.sdd, q=Q,
                          tau=tau, peak_ratio=peak, qd=Qd, qdd=Qdd)

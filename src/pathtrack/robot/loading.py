@@ -17,12 +17,11 @@ import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
-import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
 from pathtrack.exceptions import ModelError
-from pathtrack.robot.model import RobotModel
+from pathtrack.robot.model import RobotModel, check_inertias
 
 
 @dataclasses.dataclass(frozen=True)
@@ -230,15 +229,7 @@ def parse_urdf(path: str | os.PathLike[str], package_dirs: Sequence[Path] = ()) 
             if line.strip() and not line.strip().startswith("at line")
         )
         raise ModelError(f"URDF {path} does not parse: {details or error}") from error
-    for j in range(1, model.njoints):
-        inertia = model.inertias[j]
-        if inertia.mass < 0 or np.any(np.linalg.eigvalsh(inertia.inertia) < -1e-12):
-            raise ModelError(
-                f"URDF {path}: the body of joint {model.names[j]!r} has a non-physical inertia "
-                f"(mass {inertia.mass:g} kg, inertia eigenvalues "
-                f"{np.linalg.eigvalsh(inertia.inertia).round(6).tolist()}); mass and "
-                "principal inertias must be non-negative"
-            )
+    check_inertias(model, f"URDF {path}")
     del package_dirs  # meshes are only needed by the viewer
     return model
 

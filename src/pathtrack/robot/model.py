@@ -137,14 +137,7 @@ class RobotModel:
             raise ModelError(f"expected a pinocchio.Model, got {type(model).__name__}")
         if model.nv == 0:
             raise ModelError("the model has no moving joint")
-        for j in range(1, model.njoints):
-            inertia = model.inertias[j]
-            values = np.concatenate([[inertia.mass], inertia.lever, inertia.inertia.ravel()])
-            if not np.all(np.isfinite(values)) or inertia.mass < 0 or \
-                    np.min(np.linalg.eigvalsh(inertia.inertia)) < -1e-12:
-                raise ModelError(f"the body of joint {model.names[j]!r} has a non-physical "
-                                 f"inertia (mass {inertia.mass:g} kg, inertia "
-                                 f"{inertia.inertia.round(6).tolist()})")
+        check_inertias(model, "the model")
         return cls(pin.Model(model), name=name or model.name or "robot", urdf_path=None,
                    tool_frame=tool_frame, torque_limits=torque_limits, friction=friction)
 
@@ -347,6 +340,12 @@ class RobotModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         return pin.SE3(self.data.oMf[self.tool_frame_id])
 
+    def torque_ratio(self, tau: npt.ArrayLike) -> FloatArray:
+        """``|tau| / limit`` per joint, with the limit on the side of the torque's sign
+        (``tau_max`` for ``tau >= 0``, ``|tau_min|`` below), shape of ``tau`` (..., nv)."""
+        tau = np.asarray(tau, dtype=float)
+        return np.abs(tau) / np.where(tau >= 0, self.tau_max, -self.tau_min)
+
     def tool_point_and_jacobian(
         self, q: FloatArray, space: OperationalSpace
     ) -> tuple[FloatArray, FloatArray]:
@@ -407,6 +406,24 @@ def _frame_id(model: pin.Model, name: str) -> int:
     # A link and the fixed joint leading to it may share a name: prefer the link.
     priority = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
     return min(matches, key=lambda k: priority.get(model.frames[k].type, 3))
+
+
+def check_inertias(model: pin.Model, source: str) -> None:
+    """Raise a ModelError naming the joint of the first body whose mass or inertia is not
+    finite, or negative (``source`` names the model in the message)."""
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        values = np.concatenate([[inertia.mass], inertia.lever, inertia.inertia.ravel()])
+        eigenvalues = np.linalg.eigvalsh(inertia.inertia) if np.all(np.isfinite(values)) \
+            else np.full(3, np.nan)
+        if not (np.all(np.isfinite(values)) and inertia.mass >= 0
+                and np.all(eigenvalues >= -1e-12)):
+            raise ModelError(
+                f"{source}: the body of joint {model.names[j]!r} has a non-physical inertia "
+                f"(mass {inertia.mass:g} kg, inertia eigenvalues "
+                f"{eigenvalues.round(6).tolist()}); mass and principal inertias must be "
+                "finite and non-negative"
+            )
 
 
 #: An effort limit this large is Pinocchio's default, "no limit" (1.8e308), not a limit.

@@ -122,21 +122,20 @@ _PANEL = """
 
 
 def controls(frames: PlaybackFrames, *, progress: np.ndarray, error_m: np.ndarray,
-             tau: np.ndarray, tau_min: np.ndarray, tau_max: np.ndarray,
-             joint_names: Sequence[str], loop: bool) -> str:
+             torque_ratio: np.ndarray, joint_names: Sequence[str], loop: bool) -> str:
     """The panel of a run's page (see the module), from its frames and samples.
 
     Args:
         frames: The frames the page's animation was built from.
         progress: ``lambda`` at every rollout sample (NaN where none), shape ``(K,)``.
         error_m: The path error at every sample, shape ``(K,)``, in [m].
-        tau: Applied torques, shape ``(K, nv)``; ``tau_min``, ``tau_max``: limits.
+        torque_ratio: ``|tau| / limit`` at every sample, shape ``(K, nv)``
+            (:meth:`~pathtrack.robot.RobotModel.torque_ratio`).
         joint_names: One name per torque column.
         loop: Whether the animation loops (the checkbox's first state).
     """
     k = np.asarray(frames.sample)
-    limits = np.where(tau[k] >= 0, tau_max, -np.asarray(tau_min))
-    ratio = np.abs(tau[k]) / limits
+    ratio = np.asarray(torque_ratio)[k]
     lam = [None if not math.isfinite(v) else round(float(v), 4) for v in progress[k]]
     data = {
         "fps": frames.fps,

@@ -395,8 +395,7 @@ class Viewer:
             else:
                 error = np.full(len(rollout), np.nan)
             panel = page.controls(frames, progress=np.asarray(rollout.progress), error_m=error,
-                                  tau=np.asarray(rollout.tau), tau_min=self.robot.tau_min,
-                                  tau_max=self.robot.tau_max,
+                                  torque_ratio=self.robot.torque_ratio(rollout.tau),
                                   joint_names=self.robot.joint_names[: self.robot.nv],
                                   loop=bool(kwargs.get("loop", False)))
         elif kwargs:
