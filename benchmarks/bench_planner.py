@@ -10,9 +10,13 @@ Cases: the paper's circle on planar2, a curve through waypoints on planar3
 - toppra: ``JointTorqueConstraint`` with Pinocchio's rnea as inverse dynamics,
   interpolation discretisation, ``ParametrizeConstAccel``, a non-binding joint
   velocity limit (its seidel LP needs one, see STACK.md), same gridpoints;
-- pathtrack: :meth:`MinTimePlanner.plan_joint_path` (torque rows + solve +
-  the interior-margin pass);
-- runtime: the median of ``--repeats`` runs of each, and their ratio;
+- pathtrack, two timings: the whole plan, :meth:`MinTimePlanner.plan` (the
+  inverse kinematics along the path, the torque rows, the solve and the
+  interior-margin pass: what a user waits for, the ``runtime_s`` of ``pathtrack
+  plan --json``), and its core alone, :meth:`MinTimePlanner.plan_joint_path` on
+  the joint path;
+- runtime: the median of ``--repeats`` runs of each, run in turn (so a slow
+  spell of the machine spoils one repeat of each), and the ratios to toppra;
 - peak torque ratio: max |tau_k| / limit_k of each output resampled at 1 kHz,
   with exact inverse dynamics at the resampled states.
 
@@ -32,7 +36,7 @@ import toppra
 import toppra.algorithm as algo
 import toppra.constraint as tc
 
-from pathtrack.dynamics import PathDynamics, compute_joint_path
+from pathtrack.dynamics import IKSettings, PathDynamics, compute_joint_path
 from pathtrack.experiment import load_experiment
 from pathtrack.planning.planner import MinTimePlanner, PlannerSettings, resample_torques
 
@@ -79,12 +83,14 @@ def main(argv: list[str] | None = None) -> int:
         robot, coords = experiment.robot, experiment.coords
         dynamics = PathDynamics(robot, coords)
         s0, sf = coords.s_range
-        fine = compute_joint_path(dynamics, np.linspace(s0, sf, 4001), experiment.q_start)
+        # toppra's reference: every node of the fine grid solved (no interpolation)
+        fine = compute_joint_path(dynamics, np.linspace(s0, sf, 4001), experiment.q_start,
+                                  IKSettings(interpolation_tolerance=0.0))
         spline = toppra.SplineInterpolator(fine.s - s0, fine.q)
         for n in args.sizes:
             planner = MinTimePlanner(dynamics, PlannerSettings(grid_points=n))
             joint_path = compute_joint_path(dynamics, planner.grid(), experiment.q_start)
-            ours, theirs = [], []
+            whole, ours, theirs = [], [], []
             plan = planner.plan_joint_path(joint_path)
             # A joint velocity limit 3x above the plan's fastest joint: never binding, but
             # it keeps toppra's LP bounded (an unbounded or a far too large one fails).
@@ -93,36 +99,48 @@ def main(argv: list[str] | None = None) -> int:
             traj = None
             for _ in range(args.repeats):
                 t0 = time.perf_counter()
-                plan = planner.plan_joint_path(joint_path)
+                planned = planner.plan(experiment.q_start)
                 t1 = time.perf_counter()
-                traj = _toppra(robot, spline, sf - s0, n, sd_max)
+                plan = planner.plan_joint_path(joint_path)
                 t2 = time.perf_counter()
-                ours.append(t1 - t0)
-                theirs.append(t2 - t1)
+                traj = _toppra(robot, spline, sf - s0, n, sd_max)
+                t3 = time.perf_counter()
+                whole.append(t1 - t0)
+                ours.append(t2 - t1)
+                theirs.append(t3 - t2)
+            if abs(planned.duration / plan.duration - 1) > 1e-6:
+                raise AssertionError(f"{name} N={n}: the whole plan's duration "
+                                     f"{planned.duration} is not the core's {plan.duration}")
             ours_peak = resample_torques(plan, dynamics).peak_ratio
             theirs_peak = _toppra_peak(robot, traj)
             row = {
                 "case": name, "N": n,
                 "duration_pathtrack_s": plan.duration, "duration_toppra_s": traj.duration,
+                "duration_whole_plan_s": planned.duration,
+                "solved_nodes": int(np.sum(planned.joint_path.solved)),
+                "runtime_whole_plan_ms": 1e3 * float(np.median(whole)),
                 "runtime_pathtrack_ms": 1e3 * float(np.median(ours)),
                 "runtime_toppra_ms": 1e3 * float(np.median(theirs)),
                 "peak_torque_ratio_pathtrack": ours_peak,
                 "peak_torque_ratio_toppra": theirs_peak,
             }
             row["runtime_ratio"] = row["runtime_pathtrack_ms"] / row["runtime_toppra_ms"]
+            row["whole_plan_ratio"] = row["runtime_whole_plan_ms"] / row["runtime_toppra_ms"]
             row["duration_diff_pct"] = 100 * (plan.duration / traj.duration - 1)
             rows.append(row)
             print(f"{name:<8} N={n:<5} T {plan.duration:.4f} / {traj.duration:.4f} s "
-                  f"({row['duration_diff_pct']:+.3f} %)  runtime {row['runtime_pathtrack_ms']:7.2f}"
-                  f" / {row['runtime_toppra_ms']:7.2f} ms (ratio {row['runtime_ratio']:.2f})  "
+                  f"({row['duration_diff_pct']:+.3f} %)  core {row['runtime_pathtrack_ms']:7.2f}"
+                  f" / {row['runtime_toppra_ms']:7.2f} ms ({row['runtime_ratio']:.2f}), whole plan "
+                  f"{row['runtime_whole_plan_ms']:7.2f} ms ({row['whole_plan_ratio']:.2f})  "
                   f"peak {ours_peak:.6f} / {theirs_peak:.6f}", flush=True)
     print("\ncase     N      T pathtrack  T toppra   diff %   ms pathtrack  ms toppra  ratio"
-          "  peak pathtrack  peak toppra")
+          "  ms whole plan  ratio  peak pathtrack  peak toppra")
     for r in rows:
         print(f"{r['case']:<8} {r['N']:<6} {r['duration_pathtrack_s']:>11.4f} "
               f"{r['duration_toppra_s']:>9.4f} {r['duration_diff_pct']:>8.3f} "
               f"{r['runtime_pathtrack_ms']:>13.2f} {r['runtime_toppra_ms']:>10.2f} "
-              f"{r['runtime_ratio']:>6.2f} {r['peak_torque_ratio_pathtrack']:>15.6f} "
+              f"{r['runtime_ratio']:>6.2f} {r['runtime_whole_plan_ms']:>13.2f} "
+              f"{r['whole_plan_ratio']:>6.2f} {r['peak_torque_ratio_pathtrack']:>15.6f} "
               f"{r['peak_torque_ratio_toppra']:>12.6f}")
     if args.json:
         with open(args.json, "w") as handle:

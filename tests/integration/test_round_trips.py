@@ -120,12 +120,18 @@ def test_a_run_of_a_urdf_elsewhere_opens_it_only_under_experiments_dir(tmp_path,
 def test_plan_sample_gives_the_trajectory_in_time_with_the_planners_torques():
     _, dynamics, plan = planned("paper", 300)
     profile = plan.profile
-    nodes = np.arange(10, 300, 29)
+    nodes = np.arange(1, 300)
     samples = plan.sample(dynamics, t=profile.t[nodes])
     np.testing.assert_allclose(samples.s, profile.s[nodes], rtol=0, atol=1e-12)
     a, b, c = torque_coefficients(dynamics, plan.joint_path)
     expected = a[nodes] * profile.u[nodes, None] + b[nodes] * profile.x[nodes, None] + c[nodes]
-    np.testing.assert_allclose(samples.tau, expected, rtol=0, atol=1e-9)
+    # the samples' torques are exact (IK at each time): the planner's rows equal them at
+    # the joint path's solved nodes, and within the interpolation's error elsewhere
+    # (measured 2.9e-11 and 3.2e-6 N m, against limits of 2 and 1 N m)
+    solved = plan.joint_path.solved[nodes].astype(bool)
+    assert 30 < solved.sum() < 150
+    np.testing.assert_allclose(samples.tau[solved], expected[solved], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(samples.tau, expected, rtol=0, atol=1e-5)
     # At 1 kHz: q, qd, qdd are each other's time derivatives, and the torque check holds.
     dense = plan.sample(dynamics, 1000.0)
     assert dense.t[1] == pytest.approx(1e-3) and dense.peak_ratio <= 1.0 + 1e-6

@@ -31,7 +31,9 @@ import math
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
+from pathtrack._linalg import solve
 from pathtrack.arrays import FloatArray, frozen
 from pathtrack.dynamics.path_dynamics import PathDynamics
 from pathtrack.exceptions import KinematicsError, PathDomainError
@@ -48,12 +50,33 @@ class IKSettings:
         max_iterations: Newton iterations per point before giving up.
         max_step: Largest joint step per iteration, in [rad] (norm of the tangent step).
         damping: Levenberg-Marquardt damping used for the first point's solve.
+        interpolation_tolerance: Largest error, estimated, of an interpolated node's
+            ``q''`` relative to the largest ``|q''|`` on the path (see
+            :func:`compute_joint_path`); its ``q'`` and ``q`` then err by at most ``h / 2``
+            and ``h^2 / 8`` of that (``h`` the length of its segment). 0 solves every node.
+        interpolation_q_tolerance: Largest error, estimated, of an interpolated node's
+            ``q``, in [rad] ([m] for prismatic joints). 0 solves every node.
     """
 
     tolerance: float = 1e-12
     max_iterations: int = 60
     max_step: float = 0.5
     damping: float = 1e-3
+    interpolation_tolerance: float = 1e-6
+    interpolation_q_tolerance: float = 1e-9
+
+    def __post_init__(self) -> None:
+        for name in ("interpolation_tolerance", "interpolation_q_tolerance"):
+            value = getattr(self, name)
+            if not value >= 0.0:
+                raise ValueError(
+                    f"IKSettings.{name} must be >= 0 (0 solves every node), got {value!r}"
+                )
+
+    @property
+    def interpolates(self) -> bool:
+        """Whether :func:`compute_joint_path` may interpolate nodes (both tolerances > 0)."""
+        return self.interpolation_tolerance > 0.0 and self.interpolation_q_tolerance > 0.0
 
 
 def solve_ik(
@@ -142,27 +165,40 @@ def _newton(
     q = np.array(q_seed, dtype=float)
     residual = math.inf
     lam2 = settings.damping**2
+    model = robot.model
+    pose = space is OperationalSpace.POSE
+    if pose:  # the error from the placement: no quaternion round trip per iteration
+        t_goal = target[:3]
+        R_goal = pin.Quaternion(target[3:7]).normalized().matrix()
     for _ in range(settings.max_iterations):
-        y, J2 = tool = robot.tool_point_and_jacobian(q, space)
-        error = difference(space, y, target)
+        if pose:
+            placement, J2 = robot.tool_placement_and_jacobian(q, space)
+            J_tool = J2
+            # difference(space, y, target): (t1 - t0, log3(R1 R0^T)), world frame
+            error = np.concatenate([t_goal - placement.translation,
+                                    pin.log3(R_goal.dot(placement.rotation.T))])
+        else:
+            y, J2 = tool = robot.tool_point_and_jacobian(q, space)
+            error = difference(space, y, target)
         if null_rows is not None:
             C, q0 = null_rows
-            error = np.concatenate([error, -(C @ robot.difference(q0, q))])
+            error = np.concatenate([error, -C.dot(pin.difference(model, q0, q))])
             J2 = np.vstack([J2, C])
-        residual = float(np.max(np.abs(error)))
+        residual = max(map(abs, error.tolist()))
         if residual <= settings.tolerance:
+            if pose:
+                tool = (np.asarray(pin.SE3ToXYZQUAT(placement), dtype=float), J_tool)
             return q, tool
         if damped:
-            step = J2.T @ np.linalg.solve(J2 @ J2.T + lam2 * np.eye(J2.shape[0]), error)
+            step = J2.T.dot(np.linalg.solve(J2.dot(J2.T) + lam2 * np.eye(J2.shape[0]), error))
         else:
-            try:
-                step = np.linalg.solve(J2, error)
-            except np.linalg.LinAlgError:
+            step = solve(J2, error)  # non-finite if J2 is singular
+            if not math.isfinite(sum(step.tolist())):
                 step = np.linalg.lstsq(J2, error, rcond=None)[0]
-        norm = float(np.linalg.norm(step))
+        norm = math.sqrt(step.dot(step))
         if norm > settings.max_step:
             step *= settings.max_step / norm
-        q = robot.integrate(q, step)
+        q = pin.integrate(model, q, step)
     where = "" if s is None else f" at s = {s:.6g}"
     raise KinematicsError(
         f"inverse kinematics did not reach the target{where}: residual {residual:.3g} after "
@@ -185,6 +221,8 @@ class JointPath:
         null_rows: Redundant arms only (else None): ``C``, shape ``(nv - m, nv)``,
             the null-space coordinates held along the path, ``C (q - q[0]) = 0``
             (see the module docstring).
+        solved: Which nodes were solved exactly, shape ``(N+1,)`` (the others are
+            interpolated, see :func:`compute_joint_path`); None if unknown.
     """
 
     s: FloatArray
@@ -192,6 +230,7 @@ class JointPath:
     dq: FloatArray
     ddq: FloatArray
     null_rows: FloatArray | None = None
+    solved: npt.NDArray[np.bool_] | None = None
 
     def monomials(self, robot: RobotModel | None = None) -> FloatArray:
         """Return the quintic Hermite segments of :meth:`evaluate` in monomials.
@@ -211,18 +250,12 @@ class JointPath:
         Raises:
             ValueError: If ``nq != nv`` and no robot is given.
         """
-        h = np.diff(self.s)[:, None]
-        q = self.q
-        if q.shape[1] == self.dq.shape[1]:
-            d1 = q[1:] - q[:-1]
-        elif robot is None:
-            raise ValueError("JointPath.monomials needs the robot when nq != nv "
-                             "(continuous joints)")
-        else:  # a Lie-group configuration: the tangent step between nodes
-            d1 = np.array([robot.difference(a, b) for a, b in zip(q[:-1], q[1:], strict=True)])
-        terms = np.stack([self.dq[:-1] * h, self.ddq[:-1] * h * h, d1, self.dq[1:] * h,
-                          self.ddq[1:] * h * h], axis=1)  # (N, 5, nv)
-        return np.einsum("bp,nbv->npv", _HERMITE_MONOMIALS, terms)
+        return self._monomials(np.arange(self.s.size - 1), robot)
+
+    def _monomials(self, i: npt.NDArray[np.intp], robot: RobotModel | None) -> FloatArray:
+        """:meth:`monomials` of the segments ``i`` only, shape ``(len(i), 5, nv)``."""
+        return _monomials(self.s[i], self.q[i], self.dq[i], self.ddq[i], self.s[i + 1],
+                          self.q[i + 1], self.dq[i + 1], self.ddq[i + 1], robot)
 
     def max_speed_factor(self, robot: RobotModel | None = None, samples: int = 8) -> FloatArray:
         """Return, per segment and joint, the largest ``|dq/ds|`` inside the segment.
@@ -235,10 +268,10 @@ class JointPath:
             Shape ``(N, nv)``.
         """
         C = self.monomials(robot)  # (N, 5, nv)
-        tau = np.linspace(0.0, 1.0, samples + 2)
-        dpowers = np.stack([np.ones_like(tau), 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
-        slopes = np.einsum("pt,npv->ntv", dpowers, C) / np.diff(self.s)[:, None, None]
-        return np.max(np.abs(slopes), axis=1)
+        tau = np.linspace(0.0, 1.0, samples + 2)[:, None]
+        dpowers = np.hstack([np.ones_like(tau), 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
+        slopes = np.matmul(dpowers, C)  # (N, samples + 2, nv), per unit of tau
+        return np.max(np.abs(slopes), axis=1) / np.diff(self.s)[:, None]
 
     @property
     def null_constraint(self) -> tuple[FloatArray, FloatArray] | None:
@@ -263,39 +296,70 @@ class JointPath:
             s: Path parameter, clamped to the grid.
             robot: The robot (for ``pin.integrate`` / ``pin.difference``).
         """
+        q, dq, ddq = self.evaluate_many([float(s)], robot)
+        return q[0], dq[0], ddq[0]
+
+    def evaluate_many(
+        self, s: npt.ArrayLike, robot: RobotModel | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`evaluate` at several ``s`` at once: shapes ``(k, nq)``, ``(k, nv)``, ``(k, nv)``.
+
+        Args:
+            s: Path parameters, shape ``(k,)``, clamped to the grid.
+            robot: Needed when ``nq != nv`` (continuous joints).
+        """
         grid = self.s
-        s = min(max(float(s), float(grid[0])), float(grid[-1]))
-        i = min(max(int(np.searchsorted(grid, s, side="right")) - 1, 0), grid.size - 2)
-        h = float(grid[i + 1] - grid[i])
-        tau = (s - float(grid[i])) / h
-        d1 = robot.difference(self.q[i], self.q[i + 1])
-        v0, v1 = self.dq[i] * h, self.dq[i + 1] * h
-        a0, a1 = self.ddq[i] * h * h, self.ddq[i + 1] * h * h
-        t2, t3 = tau * tau, tau * tau * tau
-        t4, t5 = t3 * tau, t3 * t2
-        # Quintic Hermite basis (position, slope and curvature at both ends); the
-        # offset is taken from the left node, so its position basis drops out.
-        h10 = tau - 6 * t3 + 8 * t4 - 3 * t5
-        h20 = 0.5 * (t2 - 3 * t3 + 3 * t4 - t5)
-        h01 = 10 * t3 - 15 * t4 + 6 * t5
-        h11 = -4 * t3 + 7 * t4 - 3 * t5
-        h21 = 0.5 * (t3 - 2 * t4 + t5)
-        dh00 = -30 * t2 + 60 * t3 - 30 * t4
-        dh10 = 1 - 18 * t2 + 32 * t3 - 15 * t4
-        dh20 = 0.5 * (2 * tau - 9 * t2 + 12 * t3 - 5 * t4)
-        dh01 = -dh00
-        dh11 = -12 * t2 + 28 * t3 - 15 * t4
-        dh21 = 0.5 * (3 * t2 - 8 * t3 + 5 * t4)
-        ddh00 = -60 * tau + 180 * t2 - 120 * t3
-        ddh10 = -36 * tau + 96 * t2 - 60 * t3
-        ddh20 = 0.5 * (2 - 18 * tau + 36 * t2 - 20 * t3)
-        ddh01 = -ddh00
-        ddh11 = -24 * tau + 84 * t2 - 60 * t3
-        ddh21 = 0.5 * (6 * tau - 24 * t2 + 20 * t3)
-        offset = h10 * v0 + h20 * a0 + h01 * d1 + h11 * v1 + h21 * a1
-        slope = (dh10 * v0 + dh20 * a0 + dh01 * d1 + dh11 * v1 + dh21 * a1) / h
-        curv = (ddh10 * v0 + ddh20 * a0 + ddh01 * d1 + ddh11 * v1 + ddh21 * a1) / (h * h)
-        return robot.integrate(self.q[i], offset), slope, curv
+        s = np.clip(np.asarray(s, dtype=float).reshape(-1), grid[0], grid[-1])
+        i = np.clip(np.searchsorted(grid, s, side="right") - 1, 0, grid.size - 2)
+        j = i + 1
+        return _hermite(grid[i], self.q[i], self.dq[i], self.ddq[i], grid[j], self.q[j],
+                        self.dq[j], self.ddq[j], s, robot)
+
+
+def _monomials(
+    s0: FloatArray, q0: FloatArray, dq0: FloatArray, ddq0: FloatArray,
+    s1: FloatArray, q1: FloatArray, dq1: FloatArray, ddq1: FloatArray,
+    robot: RobotModel | None,
+) -> FloatArray:
+    """The quintic Hermite segments between the rows of ``(s0, q0, q0', q0'')`` and
+    ``(s1, q1, q1', q1'')`` in monomials of ``tau``, shape ``(k, 5, nv)`` (see
+    :meth:`JointPath.monomials`)."""
+    h = (s1 - s0)[:, None]
+    if q0.shape[1] == dq0.shape[1]:
+        d1 = q1 - q0
+    elif robot is None:
+        raise ValueError("JointPath.monomials needs the robot when nq != nv "
+                         "(continuous joints)")
+    else:  # a Lie-group configuration: the tangent step between nodes
+        d1 = np.array([robot.difference(a, b) for a, b in zip(q0, q1, strict=True)])
+    terms = np.stack([dq0 * h, ddq0 * h * h, d1, dq1 * h, ddq1 * h * h], axis=1)  # (k, 5, nv)
+    return np.matmul(_HERMITE_MONOMIALS.T, terms)  # (5, 5) @ (k, 5, nv): rows tau^1..tau^5
+
+
+def _hermite(
+    s0: FloatArray, q0: FloatArray, dq0: FloatArray, ddq0: FloatArray,
+    s1: FloatArray, q1: FloatArray, dq1: FloatArray, ddq1: FloatArray,
+    s: FloatArray, robot: RobotModel | None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(q, q', q'')`` at ``s[k]`` of the quintic Hermite segment ``k`` between the rows
+    of ``(s0, q0, ...)`` and ``(s1, q1, ...)``; shapes ``(k, nq)``, ``(k, nv)``, ``(k, nv)``."""
+    C = _monomials(s0, q0, dq0, ddq0, s1, q1, dq1, ddq1, robot)  # (k, 5, nv)
+    h = s1 - s0
+    tau = ((s - s0) / h)[:, None]
+    ones, zeros = np.ones_like(tau), np.zeros_like(tau)
+    t2 = tau * tau
+    powers = np.hstack([tau, t2, t2 * tau, t2 * t2, t2 * t2 * tau])  # tau^1 .. tau^5
+    slopes = np.hstack([ones, 2 * tau, 3 * t2, 4 * t2 * tau, 5 * t2 * t2])
+    curvatures = np.hstack([zeros, 2 * ones, 6 * tau, 12 * t2, 20 * t2 * tau])
+    basis = np.stack([powers, slopes, curvatures], axis=1)  # (k, 3, 5)
+    offset, slope, curvature = np.matmul(basis, C).transpose(1, 0, 2)  # each (k, nv)
+    slope = slope / h[:, None]
+    curvature = curvature / (h * h)[:, None]
+    if q0.shape[1] == dq0.shape[1]:
+        return q0 + offset, slope, curvature
+    q = np.array([robot.integrate(a, d)  # type: ignore[union-attr]
+                  for a, d in zip(q0, offset, strict=True)])
+    return q, slope, curvature
 
 
 #: The quintic Hermite basis h10, h20, h01, h11, h21 of :meth:`JointPath.evaluate` in
@@ -317,14 +381,34 @@ def compute_joint_path(
 ) -> JointPath:
     """Follow the path with inverse kinematics from a seed configuration.
 
+    Nodes are solved exactly (Newton to ``settings.tolerance``, ``q'`` and ``q''`` from
+    the path kinematics) on a coarse subset of the grid, and the others interpolated
+    between them by quintic Hermite segments, with the subset refined until the
+    interpolation meets ``settings.interpolation_tolerance``:
+
+    1. continuation over every ``K``-th node (``K`` a power of two that leaves at least
+       16 segments): a second-order predictor from the previous node, Newton, and a
+       jump check; where the predictor does not carry (Newton fails, or the solution
+       jumps away from it) the step is halved, down to one grid node;
+       and where ``q'`` turns or stretches between the two nodes (near a fold of the
+       arm, where another branch may lie within the jump check's allowance);
+    2. each segment's midpoint node is solved from its interpolated guess; the
+       difference is the interpolation error of the segment, and the error of its two
+       halves is taken as a sixteenth of it in ``q''`` and a 64th in ``q`` (quintic
+       Hermite interpolation errs by O(h^4) and O(h^6)), with a factor 2 to spare.
+       Halves whose estimate exceeds a tolerance are split again; a midpoint that
+       lands far from its guess (another branch) makes the segment follow node by node.
+
+    With either interpolation tolerance 0 every node is solved.
+
     Args:
         dynamics: Robot and path coordinates.
         s_grid: Increasing grid nodes, shape ``(N+1,)``.
         q_start: Seed for the first node, shape ``(nq,)``; its branch is kept.
-        settings: Newton settings.
+        settings: Newton and interpolation settings.
 
     Returns:
-        The joint path with its exact derivatives at every node.
+        The joint path at every node; ``solved`` marks the nodes solved exactly.
 
     Raises:
         KinematicsError: Where the path leaves the workspace, passes a
@@ -334,47 +418,160 @@ def compute_joint_path(
     robot = dynamics.robot
     s_grid = np.asarray(s_grid, dtype=float)
     q_start = robot.check_configuration(q_start)
+    nodes = _Nodes(dynamics, s_grid, settings)
     n = s_grid.size
-    Q = np.empty((n, robot.nq))
-    dQ = np.empty((n, robot.nv))
-    ddQ = np.empty((n, robot.nv))
-    coords = dynamics.coords
-    null: tuple[FloatArray, FloatArray] | None = None
-    C = None
     try:
-        q = solve_ik(dynamics, float(s_grid[0]), q_start, settings, damped=True)
-        if dynamics.redundancy:
-            q = closest_on_path(dynamics, float(s_grid[0]), q_start, q, settings)
-            J2 = robot.tool_point_and_jacobian(q, coords.space)[1]
-            C = frozen(np.linalg.svd(J2)[2][J2.shape[0]:].copy())  # (nv - m, nv)
-            null = (C, q.copy())
-        q, tool = _newton(robot, coords.space, coords.path_point(float(s_grid[0])), q,
-                          settings, s=float(s_grid[0]), null_rows=null)
-        for i, s in enumerate(s_grid):
-            s = float(s)
-            if i > 0:
-                ds = s - float(s_grid[i - 1])
-                predicted = robot.integrate(q, dQ[i - 1] * ds + 0.5 * ddQ[i - 1] * ds * ds)
-                q, tool = _newton(robot, coords.space, coords.path_point(s), predicted,
-                                  settings, s=s, null_rows=null)
-                jump = float(np.linalg.norm(robot.difference(predicted, q)))
-                step = float(np.linalg.norm(dQ[i - 1])) * abs(ds)
-                if jump > 0.5 * step + 1e-6:
-                    raise KinematicsError(
-                        f"the inverse kinematics jumped between s = {s_grid[i - 1]:.6g} and "
-                        f"s = {s:.6g} (|dq| {jump:.3g} rad against a predicted "
-                        f"{step:.3g} rad): the arm passes near a singularity or the grid "
-                        "is too coarse",
-                        s=s,
-                    )
-            dq, ddq = dynamics.joint_derivatives(q, s, C, tool=tool)  # the same kinematics
-            Q[i], dQ[i], ddQ[i] = q, dq, ddq
+        nodes.start(q_start)
+        stride = 1
+        if settings.interpolates:
+            while (n - 1) // (2 * stride) >= _COARSE_SEGMENTS:
+                stride *= 2
+        coarse = list(range(0, n, stride))
+        if coarse[-1] != n - 1:
+            coarse.append(n - 1)
+        for a, b in zip(coarse[:-1], coarse[1:], strict=True):
+            nodes.follow(a, b)
+        segments = [(a, b) for a, b in zip(coarse[:-1], coarse[1:], strict=True) if b - a > 1]
+        if segments:
+            nodes.scale = float(np.max(np.abs(nodes.ddQ[nodes.solved]), initial=0.0))
+        while segments:
+            segments = nodes.refine(segments)
     except PathDomainError as exc:
         raise KinematicsError(f"the path leaves the domain of its coordinates: {exc}",
                               s=exc.s) from exc
+    Q, dQ, ddQ = nodes.interpolated()
     check_position_limits(robot, Q, s_grid)
+    solved = nodes.solved.copy()
+    solved.setflags(write=False)
     return JointPath(s=frozen(s_grid), q=frozen(Q), dq=frozen(dQ), ddq=frozen(ddQ),
-                     null_rows=C)
+                     null_rows=nodes.C, solved=solved)
+
+
+#: The continuation pass of :func:`compute_joint_path` leaves at least this many segments.
+_COARSE_SEGMENTS = 16
+
+
+class _Nodes:
+    """The grid nodes of :func:`compute_joint_path`: which are solved, and their values."""
+
+    def __init__(self, dynamics: PathDynamics, s: FloatArray, settings: IKSettings) -> None:
+        robot = dynamics.robot
+        self.dynamics, self.robot, self.s, self.settings = dynamics, robot, s, settings
+        n = s.size
+        self.Q = np.empty((n, robot.nq))
+        self.dQ = np.empty((n, robot.nv))
+        self.ddQ = np.empty((n, robot.nv))
+        self.solved = np.zeros(n, dtype=bool)
+        self.C: FloatArray | None = None
+        self.null: tuple[FloatArray, FloatArray] | None = None
+        #: The largest |q''| of the continuation's nodes: the interpolation's error scale.
+        self.scale = 0.0
+
+    def start(self, q_start: FloatArray) -> None:
+        """Solve the first node from the seed (damped; the closest point on the path
+        and the null-space rows for a redundant arm)."""
+        dynamics, robot, settings = self.dynamics, self.robot, self.settings
+        s0 = float(self.s[0])
+        q = solve_ik(dynamics, s0, q_start, settings, damped=True)
+        if dynamics.redundancy:
+            q = closest_on_path(dynamics, s0, q_start, q, settings)
+            J2 = robot.tool_point_and_jacobian(q, dynamics.coords.space)[1]
+            self.C = frozen(np.linalg.svd(J2)[2][J2.shape[0]:].copy())  # (nv - m, nv)
+            self.null = (self.C, q.copy())
+        self._solve(0, q)
+
+    def _solve(self, i: int, guess: FloatArray) -> FloatArray:
+        """Solve node ``i`` by Newton from ``guess``; store it; return the step from the guess."""
+        s = float(self.s[i])
+        coords = self.dynamics.coords
+        q, tool = _newton(self.robot, coords.space, coords.path_point(s), guess, self.settings,
+                          s=s, null_rows=self.null)
+        # the last Newton iteration's kinematics; p = [x_d, s] to the Newton tolerance
+        dq, ddq = self.dynamics.joint_derivatives(q, s, self.C, tool=tool, on_path=True)
+        self.Q[i], self.dQ[i], self.ddQ[i] = q, dq, ddq
+        self.solved[i] = True
+        return self.robot.difference(guess, q)
+
+    def follow(self, a: int, b: int) -> None:
+        """Solve node ``b`` by continuation from the solved node ``a``, halving the step
+        where the predictor does not carry."""
+        ds = float(self.s[b] - self.s[a])
+        predicted = self.robot.integrate(self.Q[a], self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
+        try:
+            self._solve(b, predicted)
+            self._check_meets(a, b)
+            if b - a > 1 and not self._tangents_agree(a, b):
+                raise KinematicsError("the step is too long for the predictor", s=float(self.s[b]))
+        except (KinematicsError, PathDomainError):
+            self.solved[b] = False
+            if b - a == 1:
+                raise
+            mid = (a + b) // 2
+            self.follow(a, mid)
+            self.follow(mid, b)
+
+    def refine(self, segments: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        """Solve the midpoints of segments between solved nodes ``(a, b)``; return the
+        halves that still need a midpoint."""
+        a, b = np.array(segments).T
+        c = (a + b) // 2
+        guesses = _hermite(self.s[a], self.Q[a], self.dQ[a], self.ddQ[a], self.s[b],
+                           self.Q[b], self.dQ[b], self.ddQ[b], self.s[c], self.robot)
+        finer = []
+        for k, (ak, bk, ck) in enumerate(zip(a.tolist(), b.tolist(), c.tolist(), strict=True)):
+            step = float(np.linalg.norm(self.dQ[ak])) * float(self.s[ck] - self.s[ak])
+            try:
+                correction = self._solve(ck, guesses[0][k])  # the tangent from the guess
+                jump = float(np.linalg.norm(correction))
+            except (KinematicsError, PathDomainError):
+                jump = math.inf
+            if jump > 0.5 * step + 1e-6:  # the guess is no good: another branch lies near
+                self.solved[ak + 1:bk] = False
+                for i in range(ak, bk - 1):
+                    self.follow(i, i + 1)
+                self._check_meets(bk - 1, bk)
+                continue
+            # the halves' errors: 1/16 of this one's in q'', 1/64 in q (a factor 2 to spare)
+            ddq_error = float(np.max(np.abs(self.ddQ[ck] - guesses[2][k])))
+            q_error = float(np.max(np.abs(correction)))
+            if (ddq_error > 8.0 * self.settings.interpolation_tolerance * self.scale
+                    or q_error > 32.0 * self.settings.interpolation_q_tolerance):
+                finer.extend(half for half in ((ak, ck), (ck, bk)) if half[1] - half[0] > 1)
+        return finer
+
+    def _tangents_agree(self, a: int, b: int) -> bool:
+        """Whether ``q'`` turns by less than 25 degrees and changes its length by less than
+        25 % from node ``a`` to node ``b``: a step of the continuation longer than one grid
+        node must, or it may have crossed to another branch where ``q'`` is large (the
+        jump check's allowance grows with ``|q'|``)."""
+        da, db = self.dQ[a], self.dQ[b]
+        na, nb = math.sqrt(da.dot(da)), math.sqrt(db.dot(db))
+        return bool(da.dot(db) >= 0.9 * na * nb and 0.8 * na <= nb <= 1.25 * na)
+
+    def _check_meets(self, a: int, b: int) -> None:
+        """Raise if node ``b``, solved before, is not where continuation from ``a`` leads."""
+        ds = float(self.s[b] - self.s[a])
+        predicted = self.robot.integrate(self.Q[a], self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
+        jump = float(np.linalg.norm(self.robot.difference(predicted, self.Q[b])))
+        step = float(np.linalg.norm(self.dQ[a])) * abs(ds)
+        if jump > 0.5 * step + 1e-6:
+            raise KinematicsError(
+                f"the inverse kinematics jumped between s = {self.s[a]:.6g} and "
+                f"s = {self.s[b]:.6g} (|dq| {jump:.3g} rad against a predicted "
+                f"{step:.3g} rad): the arm passes near a singularity or the grid is too coarse",
+                s=float(self.s[b]),
+            )
+
+    def interpolated(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return ``Q, dQ, ddQ`` with the unsolved nodes interpolated between the solved."""
+        Q, dQ, ddQ = self.Q, self.dQ, self.ddQ
+        if self.solved.all():
+            return Q, dQ, ddQ
+        known = np.flatnonzero(self.solved)
+        exact = JointPath(s=self.s[known], q=Q[known], dq=dQ[known], ddq=ddQ[known])
+        missing = np.flatnonzero(~self.solved)
+        Q[missing], dQ[missing], ddQ[missing] = exact.evaluate_many(self.s[missing], self.robot)
+        return Q, dQ, ddQ
 
 
 def closest_on_path(

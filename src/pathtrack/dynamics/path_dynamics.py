@@ -239,7 +239,7 @@ class PathDynamics:
 
     def joint_derivatives(
         self, q: FloatArray, s: float, null_rows: FloatArray | None = None, *,
-        tool: tuple[FloatArray, FloatArray] | None = None,
+        tool: tuple[FloatArray, FloatArray] | None = None, on_path: bool = False,
     ) -> tuple[FloatArray, FloatArray]:
         """Return ``(q', q'')``, the first two derivatives of the joint path in ``s``.
 
@@ -253,6 +253,10 @@ class PathDynamics:
             s: Its path parameter (hint for the branch).
             null_rows: ``C``, shape ``(nv - m, nv)``; required when ``nv > m``.
             tool: The tool's point and Jacobian at ``q``, if already computed.
+            on_path: ``q`` puts the tool on the path at ``s`` (to the inverse kinematics'
+                tolerance): take ``p = [x_desired, s]`` instead of mapping the tool's
+                point to path coordinates (a projection, for a curve). The result moves
+                by the order of that tolerance.
 
         Returns:
             ``dq/ds`` and ``d2q/ds2``, each shape ``(nv,)``.
@@ -260,7 +264,16 @@ class PathDynamics:
         Raises:
             ModelError: If the arm is redundant and ``null_rows`` is missing.
         """
-        p, J = self.path_jacobian(q, s, tool)
+        robot, coords = self.robot, self.coords
+        y, J2 = robot.tool_point_and_jacobian(q, self.space) if tool is None else tool
+        # the coordinates' float kernels, as in state(): one conversion, no re-checks
+        if on_path:
+            p = [*coords.x_desired.tolist(), float(s)]
+            J1 = np.array(coords._jacobian_flat(p)).reshape(len(p), len(p))
+        else:
+            p, J1 = coords._frame_floats(y.tolist(), s)
+        J1_inv = inv(J1)
+        J = J1_inv.dot(J2)  # (m, nv)
         m = J.shape[0]
         if self.redundancy:
             if null_rows is None or np.shape(null_rows) != (self.redundancy, J.shape[1]):
@@ -275,18 +288,19 @@ class PathDynamics:
         else:
             H = self._inverse(J, p)
         dq = H[:, -1].copy()
-        kin = self.robot.tool_kinematics(q, dq, self.space)
-        pd = J @ dq
-        J1_inv = inv(self.coords.jacobian(p))
-        Jdot_v = J1_inv @ (kin.drift - self.coords.drift(p, pd))
-        return dq, -(H @ Jdot_v)
+        drift = robot.tool_drift(q, dq, self.space)  # J2dot q' (kinematics at v = q')
+        pd = J.dot(dq)
+        Jdot_v = J1_inv.dot(drift - np.array(coords._drift_floats(p, pd.tolist())))
+        return dq, -H.dot(Jdot_v)
 
-    def _inverse(self, J: FloatArray, p: FloatArray) -> FloatArray:
+    def _inverse(self, J: FloatArray, p: FloatArray | list[float]) -> FloatArray:
         H = inv(J)
         self._check_conditioning(J, H, p)
         return H
 
-    def _check_conditioning(self, J: FloatArray, H: FloatArray, p: FloatArray) -> None:
+    def _check_conditioning(
+        self, J: FloatArray, H: FloatArray, p: FloatArray | list[float]
+    ) -> None:
         # Frobenius condition number ||J||_F ||H||_F (>= the 2-norm one): two dot
         # products, cheap, and enough to spot a singularity (NaN if J is singular)
         J_flat, H_flat = J.ravel(), H.ravel()

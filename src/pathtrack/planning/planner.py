@@ -360,12 +360,13 @@ def torque_coefficients(
     c = np.empty((n, nv))
     zero = np.zeros(nv)
     rnea, gravity = pin.rnea, pin.computeGeneralizedGravity
-    for i in range(n):
-        q, dq = joint_path.q[i], joint_path.dq[i]
-        g = gravity(model, data, q)
-        c[i] = g
-        a[i] = rnea(model, data, q, zero, dq) - g
-        b[i] = rnea(model, data, q, dq, joint_path.ddq[i]) - g
+    rows = zip(joint_path.q, joint_path.dq, joint_path.ddq, strict=True)
+    for i, (q, dq, ddq) in enumerate(rows):
+        c[i] = gravity(model, data, q)
+        a[i] = rnea(model, data, q, zero, dq)  # M q' + g
+        b[i] = rnea(model, data, q, dq, ddq)  # M q'' + C(q, q') q' + g
+    a -= c
+    b -= c
     return a, b, c
 
 

@@ -350,8 +350,16 @@ class RobotModel:
         self, q: FloatArray, space: OperationalSpace
     ) -> tuple[FloatArray, FloatArray]:
         """Return ``y(q)`` and ``J2(q)`` from one kinematics pass (for Newton's method)."""
+        placement, J2 = self.tool_placement_and_jacobian(q, space)
+        return _operational_point(placement, space), J2
+
+    def tool_placement_and_jacobian(
+        self, q: FloatArray, space: OperationalSpace
+    ) -> tuple[pin.SE3, FloatArray]:
+        """Return the tool's placement and ``J2(q)`` from one kinematics pass (the
+        placement is Pinocchio's ``data.oMf`` entry: valid until the next pass)."""
         J6 = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, _LWA)
-        return _operational_point(self.data.oMf[self.tool_frame_id], space), J6[_ROWS[space]]
+        return self.data.oMf[self.tool_frame_id], J6[_ROWS[space]]
 
     def tool_jacobian(self, q: FloatArray, space: OperationalSpace) -> FloatArray:
         """Return ``J2 = dy/dq`` in ``space``, shape ``(m, nv)``."""

@@ -7,7 +7,13 @@ import pinocchio as pin
 import pytest
 
 from pathtrack import KinematicsError, OperationalSpace, PolarCircle, load_robot
-from pathtrack.dynamics import PathDynamics, check_position_limits, compute_joint_path, solve_ik
+from pathtrack.dynamics import (
+    IKSettings,
+    PathDynamics,
+    check_position_limits,
+    compute_joint_path,
+    solve_ik,
+)
 from pathtrack.robot import RobotModel, difference
 from tests._finite_diff import assert_close
 from tests.unit.dynamics.systems import SYSTEMS, build_system
@@ -18,11 +24,11 @@ def joint_path_case(request):
     dynamics, _, q_seed = build_system(request.param)
     s0, sf = dynamics.coords.s_range
     s_grid = np.linspace(s0, sf, 401)
-    return dynamics, compute_joint_path(dynamics, s_grid, q_seed)
+    return dynamics, compute_joint_path(dynamics, s_grid, q_seed), q_seed
 
 
 def test_every_node_is_on_the_path_to_1e_9(joint_path_case):
-    dynamics, path = joint_path_case
+    dynamics, path, q_seed = joint_path_case
     robot, coords = dynamics.robot, dynamics.coords
     worst = 0.0
     for s, q in zip(path.s, path.q, strict=True):
@@ -32,10 +38,14 @@ def test_every_node_is_on_the_path_to_1e_9(joint_path_case):
 
 
 def test_derivatives_match_finite_differences_of_the_ik(joint_path_case):
-    dynamics, path = joint_path_case
+    dynamics, path, q_seed = joint_path_case
     robot = dynamics.robot
     h = 1e-4
-    for i in (3, 150, 333):
+    # solved nodes near 3, 150 and 333: an interpolated node's q is off by up to ~1e-10
+    # rad, under the IK tolerance in the tool's position, and the second difference
+    # would amplify that by 2 / h^2 (interpolated nodes: test_interpolated_nodes_...)
+    solved = np.flatnonzero(path.solved)
+    for i in solved[np.searchsorted(solved, [3, 150, 333])]:
         s, q = float(path.s[i]), path.q[i]
         q_plus = solve_ik(dynamics, s + h, q)
         q_minus = solve_ik(dynamics, s - h, q)
@@ -69,8 +79,13 @@ def test_path_out_of_reach_names_the_s_where_it_fails():
 
 
 def test_interpolation_between_nodes_matches_the_exact_ik(joint_path_case):
-    dynamics, path = joint_path_case
+    dynamics, _, q_seed = joint_path_case
     robot = dynamics.robot
+    # every node solved: what lies between nodes is the quintic Hermite's alone
+    s0, sf = dynamics.coords.s_range
+    path = compute_joint_path(dynamics, np.linspace(s0, sf, 401), q_seed,
+                              IKSettings(interpolation_tolerance=0.0))
+    assert path.solved.all()
     rng = np.random.default_rng(3)
     for s in rng.uniform(path.s[0], path.s[-1], 25):
         q, dq, ddq = path.evaluate(s, robot)
@@ -79,6 +94,26 @@ def test_interpolation_between_nodes_matches_the_exact_ik(joint_path_case):
         assert np.max(np.abs(robot.difference(q_exact, q))) < 1e-9
         assert_close(dq, dq_exact, rtol=1e-7, atol=1e-8, what="interpolated q'")
         assert_close(ddq, ddq_exact, rtol=1e-5, atol=1e-6, what="interpolated q''")
+
+
+def test_interpolated_nodes_are_within_the_tolerance_of_the_solved_ones(joint_path_case):
+    dynamics, path, q_seed = joint_path_case
+    s0, sf = dynamics.coords.s_range
+    exact = compute_joint_path(dynamics, path.s, q_seed,
+                               IKSettings(interpolation_tolerance=0.0))
+    solved = path.solved.astype(bool)
+    # 71-115 of the 401 nodes solved (the continuation over every 16th, then midpoints)
+    assert exact.solved.all() and 0.1 < solved.mean() < 0.35
+    scale = float(np.max(np.abs(exact.ddq)))
+    # solved nodes: the same Newton solution from another guess
+    assert np.max(np.abs(path.q[solved] - exact.q[solved])) < 1e-11
+    assert np.max(np.abs(path.ddq[solved] - exact.ddq[solved])) < 1e-8 * scale
+    # interpolated: q'' within the 1e-6 (relative to max |q''|) of IKSettings, measured
+    # 5.1e-7 / 6.4e-7 / 5.8e-7; q within h^2 / 8 of that (measured 1.2e-10 to 1.7e-10 rad)
+    assert np.max(np.abs(path.ddq - exact.ddq)) <= 1e-6 * scale
+    h = float(np.max(np.diff(path.s[solved])))
+    assert np.max(np.abs(path.dq - exact.dq)) <= h / 2 * 1e-6 * scale
+    assert np.max(np.abs(path.q - exact.q)) <= h**2 / 8 * 1e-6 * scale
 
 
 def _planar2_with_joint2_limits(tmp_path, lower, upper):
