@@ -62,7 +62,7 @@ class IKSettings:
     max_iterations: int = 60
     max_step: float = 0.5
     damping: float = 1e-3
-    interpolation_tolerance: float = 1e-6
+    interpolation_tolerance: float = 4e-6
     interpolation_q_tolerance: float = 1e-9
 
     def __post_init__(self) -> None:
@@ -393,11 +393,13 @@ def compute_joint_path(
        and where ``q'`` turns or stretches between the two nodes (near a fold of the
        arm, where another branch may lie within the jump check's allowance);
     2. each segment's midpoint node is solved from its interpolated guess; the
-       difference is the interpolation error of the segment, and the error of its two
-       halves is taken as a sixteenth of it in ``q''`` and a 64th in ``q`` (quintic
-       Hermite interpolation errs by O(h^4) and O(h^6)), with a factor 2 to spare.
-       Halves whose estimate exceeds a tolerance are split again; a midpoint that
-       lands far from its guess (another branch) makes the segment follow node by node.
+       difference is the interpolation error of the segment. The error of its two
+       halves is expected smaller by the ratio seen from the segment's parent to it,
+       at most 16 in ``q''`` and 64 in ``q`` (quintic Hermite interpolation errs by
+       O(h^4) and O(h^6) on a smooth path; less where the path is less smooth), with a
+       factor 2 to spare; at the first level, without a parent, by 4 and 16. Halves
+       whose expected error exceeds a tolerance are split again; a midpoint that lands
+       far from its guess (another branch) makes the segment follow node by node.
 
     With either interpolation tolerance 0 every node is solved.
 
@@ -431,7 +433,7 @@ def compute_joint_path(
             coarse.append(n - 1)
         for a, b in zip(coarse[:-1], coarse[1:], strict=True):
             nodes.follow(a, b)
-        segments = [(a, b) for a, b in zip(coarse[:-1], coarse[1:], strict=True) if b - a > 1]
+        segments = nodes.coarse_segments(coarse)
         if segments:
             nodes.scale = float(np.max(np.abs(nodes.ddQ[nodes.solved]), initial=0.0))
         while segments:
@@ -449,6 +451,23 @@ def compute_joint_path(
 
 #: The continuation pass of :func:`compute_joint_path` leaves at least this many segments.
 _COARSE_SEGMENTS = 16
+
+#: How much a quintic Hermite segment's error in ``q''`` and in ``q`` shrinks when it is
+#: halved, on a smooth joint path (O(h^4) and O(h^6)); where the path is less smooth (a
+#: Frenet curve's knots, a junction) the errors shrink less, as measured.
+_SMOOTH_RATIOS = (16.0, 64.0)
+
+
+def _halves_error(error: float, parent: float | None, smooth: float) -> float:
+    """The error expected of a segment's halves, from its own (measured at its midpoint)
+    and its parent's: shrunk by the ratio seen from the parent to it, or two orders
+    less than on a smooth path where there is no parent yet, at most by ``smooth``
+    and at least by 2, with a factor 2 to spare."""
+    if parent is None:
+        ratio = smooth / 4.0
+    else:
+        ratio = parent / error if error > 0.0 else smooth
+    return 2.0 * error / min(max(ratio, 2.0), smooth)
 
 
 class _Nodes:
@@ -496,10 +515,10 @@ class _Nodes:
         """Solve node ``b`` by continuation from the solved node ``a``, halving the step
         where the predictor does not carry."""
         ds = float(self.s[b] - self.s[a])
-        predicted = self.robot.integrate(self.Q[a], self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
+        predicted = pin.integrate(self.robot.model, self.Q[a],
+                                  self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
         try:
-            self._solve(b, predicted)
-            self._check_meets(a, b)
+            self._check_jump(a, b, self._solve(b, predicted))
             if b - a > 1 and not self._tangents_agree(a, b):
                 raise KinematicsError("the step is too long for the predictor", s=float(self.s[b]))
         except (KinematicsError, PathDomainError):
@@ -510,33 +529,67 @@ class _Nodes:
             self.follow(a, mid)
             self.follow(mid, b)
 
-    def refine(self, segments: list[tuple[int, int]]) -> list[tuple[int, int]]:
-        """Solve the midpoints of segments between solved nodes ``(a, b)``; return the
-        halves that still need a midpoint."""
-        a, b = np.array(segments).T
+    def coarse_segments(
+        self, coarse: list[int]
+    ) -> list[tuple[int, int, tuple[float, float] | None]]:
+        """The continuation's segments ``(a, b, parent)`` that hold unsolved nodes; a pair
+        of them ``(a, m), (m, b)`` of one length gets as ``parent`` the errors ``(q'', q)``
+        at ``m`` of the interpolation over ``(a, b)`` (the next level's first ratio)."""
+        segments: list[tuple[int, int, tuple[float, float] | None]] = []
+        nodes = np.array(coarse)
+        a, m, b = nodes[:-2:2], nodes[1:-1:2], nodes[2::2]
+        pairs = np.flatnonzero(m - a == b - m)
+        errors: dict[int, tuple[float, float]] = {}
+        if pairs.size:
+            a, m, b = a[pairs], m[pairs], b[pairs]
+            q, _, ddq = _hermite(self.s[a], self.Q[a], self.dQ[a], self.ddQ[a], self.s[b],
+                                 self.Q[b], self.dQ[b], self.ddQ[b], self.s[m], self.robot)
+            if self.robot.nq == self.robot.nv:
+                dq = self.Q[m] - q
+            else:
+                dq = np.array([self.robot.difference(g, e) for g, e in zip(q, self.Q[m],
+                                                                           strict=True)])
+            ddq_errors = np.max(np.abs(self.ddQ[m] - ddq), axis=1).tolist()
+            q_errors = np.max(np.abs(dq), axis=1).tolist()
+            for k, (ak, mk) in enumerate(zip(a.tolist(), m.tolist(), strict=True)):
+                errors[ak] = errors[mk] = (ddq_errors[k], q_errors[k])
+        for left, right in zip(coarse[:-1], coarse[1:], strict=True):
+            if right - left > 1:
+                segments.append((left, right, errors.get(left)))
+        return segments
+
+    def refine(
+        self, segments: list[tuple[int, int, tuple[float, float] | None]]
+    ) -> list[tuple[int, int, tuple[float, float] | None]]:
+        """Solve the midpoints of segments ``(a, b, parent)`` between solved nodes ``a`` and
+        ``b``; return the halves that still need a midpoint, each with this segment's
+        errors ``(q'', q)`` as their ``parent`` (None at the first level)."""
+        a, b = np.array([segment[:2] for segment in segments]).T
         c = (a + b) // 2
         guesses = _hermite(self.s[a], self.Q[a], self.dQ[a], self.ddQ[a], self.s[b],
                            self.Q[b], self.dQ[b], self.ddQ[b], self.s[c], self.robot)
         finer = []
+        tolerances = (self.settings.interpolation_tolerance * self.scale,
+                      self.settings.interpolation_q_tolerance)
         for k, (ak, bk, ck) in enumerate(zip(a.tolist(), b.tolist(), c.tolist(), strict=True)):
-            step = float(np.linalg.norm(self.dQ[ak])) * float(self.s[ck] - self.s[ak])
             try:
                 correction = self._solve(ck, guesses[0][k])  # the tangent from the guess
-                jump = float(np.linalg.norm(correction))
+                self._check_jump(ak, ck, correction)
             except (KinematicsError, PathDomainError):
-                jump = math.inf
-            if jump > 0.5 * step + 1e-6:  # the guess is no good: another branch lies near
+                # the guess is no good (another branch lies near): node by node
                 self.solved[ak + 1:bk] = False
                 for i in range(ak, bk - 1):
                     self.follow(i, i + 1)
                 self._check_meets(bk - 1, bk)
                 continue
-            # the halves' errors: 1/16 of this one's in q'', 1/64 in q (a factor 2 to spare)
-            ddq_error = float(np.max(np.abs(self.ddQ[ck] - guesses[2][k])))
-            q_error = float(np.max(np.abs(correction)))
-            if (ddq_error > 8.0 * self.settings.interpolation_tolerance * self.scale
-                    or q_error > 32.0 * self.settings.interpolation_q_tolerance):
-                finer.extend(half for half in ((ak, ck), (ck, bk)) if half[1] - half[0] > 1)
+            errors = (max(map(abs, (self.ddQ[ck] - guesses[2][k]).tolist())),
+                      max(map(abs, correction.tolist())))
+            if any(_halves_error(error, parent, smooth) > tolerance
+                   for error, parent, smooth, tolerance in zip(
+                       errors, segments[k][2] or (None, None), _SMOOTH_RATIOS, tolerances,
+                       strict=True)):
+                finer.extend((*half, errors) for half in ((ak, ck), (ck, bk))
+                             if half[1] - half[0] > 1)
         return finer
 
     def _tangents_agree(self, a: int, b: int) -> bool:
@@ -551,9 +604,16 @@ class _Nodes:
     def _check_meets(self, a: int, b: int) -> None:
         """Raise if node ``b``, solved before, is not where continuation from ``a`` leads."""
         ds = float(self.s[b] - self.s[a])
-        predicted = self.robot.integrate(self.Q[a], self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
-        jump = float(np.linalg.norm(self.robot.difference(predicted, self.Q[b])))
-        step = float(np.linalg.norm(self.dQ[a])) * abs(ds)
+        predicted = pin.integrate(self.robot.model, self.Q[a],
+                                  self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
+        self._check_jump(a, b, self.robot.difference(predicted, self.Q[b]))
+
+    def _check_jump(self, a: int, b: int, correction: FloatArray) -> None:
+        """Raise if node ``b`` lies farther from the predictor from node ``a`` (by the
+        tangent ``correction``) than half the predicted step: another branch."""
+        jump = math.sqrt(correction.dot(correction))
+        dq = self.dQ[a]
+        step = math.sqrt(dq.dot(dq)) * abs(float(self.s[b] - self.s[a]))
         if jump > 0.5 * step + 1e-6:
             raise KinematicsError(
                 f"the inverse kinematics jumped between s = {self.s[a]:.6g} and "

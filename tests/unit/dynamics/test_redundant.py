@@ -100,9 +100,11 @@ def test_redundant_joint_path_derivatives_and_no_self_motion(joint_paths, redund
         assert np.abs((path.q - path.q[0]) @ C.T).max() < 1e-10
         assert np.abs(path.q[-1] - path.q[0]).max() < 1e-9  # a closed path closes
         for i in (0, 333, 800):  # every node is on the path
+            # a solved node to 1e-10; an interpolated one within the interpolation's 1e-9
+            # rad in q (IKSettings.interpolation_q_tolerance; measured 1.4e-10)
             p = dyn.path_jacobian(path.q[i], float(path.s[i]))[0]
-            assert_close(p, np.append(dyn.coords.x_desired, path.s[i]), rtol=0, atol=1e-10,
-                         what="node on the path")
+            assert_close(p, np.append(dyn.coords.x_desired, path.s[i]), rtol=0,
+                         atol=1e-10 if path.solved[i] else 1e-9, what="node on the path")
 
 
 def test_first_node_is_the_configuration_on_the_path_closest_to_the_seed(
