@@ -7,7 +7,9 @@ replayed through a fresh controller, once per installed QP solver, timing
 - ``dynamics``: :meth:`PathDynamics.state` (eqs 7-19) alone,
 - ``qp``: the projection QP (only on the steps that need it),
 - ``step``: the whole :meth:`PathTrackingController.compute`,
-- ``rest = step - dynamics`` (medians; the median step needs no QP).
+- ``rest = step - dynamics`` (medians; the median step needs no QP),
+- ``proj``: the whole step on the steps that project (median and p99); the cases
+  ``paper_offset`` and ``ur5_offset`` start 15 mm off the path, so that some do.
 
 The controller is timed alone in one pass over the recorded states, the path
 dynamics alone in a second pass over the same states.
@@ -43,21 +45,32 @@ from pathtrack.dynamics import PathDynamics
 from pathtrack.experiment import load_experiment
 from pathtrack.planning.planner import MinTimePlanner, PlannerSettings
 
-CASES = ("paper", "planar3", "ur5", "panda", "ur5_position")
+CASES = ("paper", "planar3", "ur5", "panda", "ur5_position", "paper_offset", "ur5_offset")
 SOLVERS = [s for s in ("daqp", "quadprog", "osqp", "clarabel", "proxqp")
            if s in qpsolvers.available_solvers]
 
 
 def _setup(name: str):
-    experiment = load_experiment(name)
+    base = name.removesuffix(_OFFSET)
+    experiment = load_experiment(base)
     dynamics = PathDynamics(experiment.robot, experiment.coords)
     plan = MinTimePlanner(dynamics, PlannerSettings(grid_points=1000)).plan(experiment.q_start)
-    if name == "paper":
+    if base == "paper":
         spec = runs.paper_runs(controllers=(runs.ControllerKind.PROPOSED,))[0]  # friction
     else:
         spec = runs.specs_from_tables(experiment.tables, experiment.robot.nv,
                                       robot=experiment.robot)[0]
+    if name.endswith(_OFFSET):  # start 15 mm off the path: the steps that project
+        offset = np.zeros(experiment.coords.dim - 1)
+        offset[0] = 0.015
+        spec = dataclasses.replace(spec, initial=dataclasses.replace(
+            spec.initial, x_offset=tuple(offset.tolist())))
     return experiment, dynamics, plan, spec
+
+
+#: A case named ``NAME_offset`` starts 15 mm off the path (the first normal coordinate):
+#: the proposed controller then projects on its first steps.
+_OFFSET = "_offset"
 
 
 def _percentiles(values: list[float]) -> tuple[float, float]:
@@ -102,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
                for correction in {"on": (True,), "off": (False,),
                                   "both": (True, False)}[args.correction]]
     timings = {(case[0], solver, correction): {"dyn": [], "step": [], "qp": [],
-                                               "best": math.inf, "projected": 0}
+                                               "projected_step": [], "best": math.inf,
+                                               "projected": 0}
                for case in cases for solver, correction in rows_of}
     for _ in range(args.repeats):
         for name, _experiment, dynamics, plan, spec, states in cases:
@@ -126,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                     if out.status in (ControlStatus.PROJECTED, ControlStatus.FALLBACK):
                         timing["projected"] += 1
                         timing["qp"].append(float(out.diagnostics.get("qp_time", 0.0)))
+                        timing["projected_step"].append(t1 - t0)
                 timing["step"] += repeat_t
                 timing["best"] = min(timing["best"], _percentiles(repeat_t)[0])
                 # Pass 2: its first stage, the path dynamics, on the same states.
@@ -144,7 +159,8 @@ def main(argv: list[str] | None = None) -> int:
                    "steps": len(timing["step"]), "projected_steps": timing["projected"],
                    "step_best_repeat_median_us": timing["best"]}
             for key, values in (("step", timing["step"]), ("dynamics", timing["dyn"]),
-                                ("qp", timing["qp"])):
+                                ("qp", timing["qp"]),
+                                ("projected_step", timing["projected_step"])):
                 median, p99 = _percentiles(values)
                 row[f"{key}_median_us"], row[f"{key}_p99_us"] = median, p99
             # The QP runs on the projected steps only: the median step has none.
@@ -154,14 +170,15 @@ def main(argv: list[str] | None = None) -> int:
           "median; qp over the projected steps only)")
     print(f"{'case':<8} {'solver':<9} {'corr':<4} {'steps':>6} {'proj':>5} {'step med':>9} "
           f"{'best':>7} {'mean':>7} {'step p99':>9} {'dyn med':>8} {'qp med':>8} {'qp p99':>8} "
-          f"{'rest med':>9}")
+          f"{'rest med':>9} {'proj med':>9} {'proj p99':>9}")
     for r in rows:
         print(f"{r['case']:<8} {r['solver']:<9} {'on' if r['correction'] else 'off':<4} "
               f"{r['steps']:>6} {r['projected_steps']:>5} "
               f"{r['step_median_us']:>9.1f} {r['step_best_repeat_median_us']:>7.1f} "
               f"{r['step_mean_us']:>7.1f} {r['step_p99_us']:>9.1f} "
               f"{r['dynamics_median_us']:>8.1f} {r['qp_median_us']:>8.1f} {r['qp_p99_us']:>8.1f} "
-              f"{r['rest_median_us']:>9.1f}")
+              f"{r['rest_median_us']:>9.1f} {r['projected_step_median_us']:>9.1f} "
+              f"{r['projected_step_p99_us']:>9.1f}")
     print("\nsimulator (closed loop with the proposed controller, daqp)")
     print(f"{'case':<8} {'steps':>6} {'sim s':>7} {'wall s':>7} {'RT factor':>10} "
           f"{'plant us/period':>16}")

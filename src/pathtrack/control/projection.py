@@ -341,15 +341,10 @@ class Projector:
             import scipy.sparse
 
             self._csc = scipy.sparse.csc_matrix
+        # daqp is called directly, with the arguments qpsolvers' daqp interface passes it
+        # (the same answer without the Problem and Solution objects: 4-5 us against 12 us)
+        self._daqp = _daqp_solve() if solver == "daqp" else None
         self.last_solve_time = 0.0
-
-    def build_problem(self, xdd_c: FloatArray, reachable: ReachableSet) -> qpsolvers.Problem:
-        """Return the QP ``min 1/2 |xdd|^2 - xdd_c^T xdd  s.t.  G xdd <= h`` (no solve)."""
-        dim = xdd_c.size
-        P, G = np.eye(dim), reachable.G
-        if self._sparse:
-            P, G = self._csc(P), self._csc(G)
-        return self._problem(P=P, q=-np.asarray(xdd_c, dtype=float), G=G, h=reachable.h)
 
     def solve(self, P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray) -> FloatArray:
         """Return ``argmin 1/2 z^T P z + q^T z  s.t.  G z <= h`` (a general small QP).
@@ -357,9 +352,7 @@ class Projector:
         Raises:
             SolverError: If the solver fails or finds no solution.
         """
-        if self._sparse:
-            P, G = self._csc(P), self._csc(G)
-        return self._run(self._problem(P=P, q=q, G=G, h=h), "solution")
+        return self._solve_arrays(P, q, G, h, "solution")
 
     def project(self, xdd_c: FloatArray, reachable: ReachableSet) -> FloatArray:
         """Return the point of ``U~'`` closest to ``xdd_c``.
@@ -367,13 +360,38 @@ class Projector:
         Raises:
             SolverError: If the solver fails; the problem and its answer are attached.
         """
-        xdd = self._run(self.build_problem(xdd_c, reachable),
-                        "projection onto the reachable set")
+        xdd = self._solve_arrays(np.eye(xdd_c.size), -np.asarray(xdd_c, dtype=float),
+                                 reachable.G, reachable.h, "projection onto the reachable set")
         if not reachable.contains(xdd, 0.0):
             # An iterative solver's answer may sit just outside U~': pull it in along
             # the ray to the origin (inside U~' near the path), so torques stay in limits.
             xdd = pull_inside(xdd, reachable)
         return xdd
+
+    def _solve_arrays(
+        self, P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray, what: str
+    ) -> FloatArray:
+        """``argmin 1/2 z^T P z + q^T z  s.t.  G z <= h`` through daqp directly or qpsolvers."""
+        if self._daqp is None:
+            if self._sparse:
+                P, G = self._csc(P), self._csc(G)
+            return self._run(self._problem(P=P, q=q, G=G, h=h), what)
+        G = np.ascontiguousarray(G, dtype=float)
+        h = np.ascontiguousarray(h, dtype=float)
+        start = time.perf_counter()
+        try:
+            x, _, exitflag, _ = self._daqp(np.ascontiguousarray(P, dtype=float),
+                                           np.ascontiguousarray(q, dtype=float), G, h,
+                                           np.full(h.size, -1e30), np.zeros(h.size, np.intc))
+        except Exception as exc:  # noqa: BLE001 - any solver failure becomes a SolverError
+            raise SolverError(f"QP solver 'daqp' failed: {exc}",
+                              self._problem(P=P, q=q, G=G, h=h)) from exc
+        finally:
+            self.last_solve_time = time.perf_counter() - start
+        if exitflag <= 0 or not np.all(np.isfinite(x)):
+            raise SolverError(f"QP solver 'daqp' found no {what} (exit flag {exitflag})",
+                              self._problem(P=P, q=q, G=G, h=h))
+        return np.asarray(x, dtype=float)
 
     def _run(self, problem: qpsolvers.Problem, what: str) -> FloatArray:
         """Solve ``problem``, timed (``last_solve_time``); a failure is a SolverError."""
@@ -387,6 +405,13 @@ class Projector:
         if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
             raise SolverError(f"QP solver {self.solver!r} found no {what}", problem, solution)
         return np.asarray(solution.x, dtype=float)
+
+
+def _daqp_solve():  # noqa: ANN202 - daqp's own function
+    """daqp's ``solve`` (qpsolvers lists daqp only when it imports)."""
+    import daqp
+
+    return daqp.solve
 
 
 def pull_inside(xdd: FloatArray, reachable: ReachableSet) -> FloatArray:

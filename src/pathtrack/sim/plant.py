@@ -107,6 +107,12 @@ class Plant:
         self._sat_lo = frozen(robot.tau_min * (1.0 - SATURATION_RTOL))
         self._damping = self._damping_matrix()
         self._accel = self._make_acceleration()
+        # integrate(q, dv): on revolute and prismatic joints pin.integrate is q + dv, which
+        # numpy adds with less per-call overhead (the same sums, to the bit)
+        vector_space = all(self._model.joints[j].shortname() in _VECTOR_SPACE_JOINTS
+                           for j in range(1, self._model.njoints))
+        self._integrate = np.add if vector_space else functools.partial(pin.integrate,
+                                                                        self._model)
         self._steps: dict[float, tuple[FloatArray, ...]] = {}
 
     # ------------------------------------------------------------ read-only
@@ -253,19 +259,19 @@ class Plant:
         if steps is None:
             steps = self._step_constants(dt)
         HH, H, H6, H2_6 = steps  # (nv,) each: h/2, h, h/6, h^2/6
-        model, accel, integrate = self._model, self._accel, pin.integrate
+        accel, integrate = self._accel, self._integrate
         for _ in range(self._substeps):
             a1 = accel(q, v, tau)
             v2 = v + HH * a1
-            a2 = accel(integrate(model, q, HH * v), v2, tau)
+            a2 = accel(integrate(q, HH * v), v2, tau)
             v3 = v + HH * a2
-            a3 = accel(integrate(model, q, HH * v2), v3, tau)
+            a3 = accel(integrate(q, HH * v2), v3, tau)
             v4 = v + H * a3
-            a4 = accel(integrate(model, q, H * v3), v4, tau)
+            a4 = accel(integrate(q, H * v3), v4, tau)
             # h/6 (v + 2 v2 + 2 v3 + v4) = h v + h^2/6 (a1 + a2 + a3)
             a23 = a2 + a3
             s = a1 + a23
-            q = integrate(model, q, H * v + H2_6 * s)
+            q = integrate(q, H * v + H2_6 * s)
             v = v + H6 * (s + a23 + a4)
         return q, v
 
@@ -353,6 +359,14 @@ class Plant:
         kinetic = pin.computeKineticEnergy(self._model, self._data, q, v)
         potential = pin.computePotentialEnergy(self._model, self._data, q)
         return float(kinetic + potential)
+
+
+#: Pinocchio joints whose configuration is a vector space (``integrate(q, v) = q + v``).
+_VECTOR_SPACE_JOINTS = frozenset({
+    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+    "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
+    "JointModelTranslation",
+})
 
 
 def _positive_dt(dt: float) -> float:

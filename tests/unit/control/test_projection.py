@@ -94,3 +94,28 @@ def test_reachable_set_agrees_with_the_sdd_interval(seed):
 def test_unknown_solver_lists_the_installed_ones():
     with pytest.raises(SolverError, match=r"'nosuch' is not available; installed: \[.*'daqp'"):
         Projector("nosuch")
+
+
+@pytest.mark.skipif("daqp" not in qpsolvers.available_solvers, reason="daqp not installed")
+@pytest.mark.parametrize("n", [2, 3, 6, 7])
+@given(seed=seeds)
+def test_daqp_called_directly_answers_as_through_qpsolvers(n, seed):
+    """solver="daqp" calls daqp.solve itself (no qpsolvers Problem per step): the same
+    arguments as qpsolvers' daqp interface, so the same answer, to the last bit."""
+    rng = np.random.default_rng(seed)
+    M_x, m_s, lower, upper, _ = _random_problem(rng, n)
+    xdd_c = rng.normal(scale=20.0, size=n - 1)
+    reachable = reachable_set(M_x, m_s, lower, upper)
+    direct = Projector("daqp").solve(np.eye(n - 1), -xdd_c, reachable.G, reachable.h)
+    problem = qpsolvers.Problem(P=np.eye(n - 1), q=-xdd_c, G=reachable.G, h=reachable.h)
+    through = qpsolvers.solve_problem(problem, solver="daqp").x
+    np.testing.assert_array_equal(direct, through)
+
+
+def test_daqp_called_directly_reports_an_infeasible_qp_with_its_problem(monkeypatch):
+    projector = Projector("daqp")
+    monkeypatch.setattr(qpsolvers, "solve_problem", None)  # not on this path
+    G = np.array([[1.0], [-1.0]])
+    with pytest.raises(SolverError, match=r"'daqp' found no solution \(exit flag -?\d+\)") as info:
+        projector.solve(np.eye(1), np.zeros(1), G, np.array([-1.0, -1.0]))  # x <= -1, x >= 1
+    assert info.value.problem is not None and np.array_equal(info.value.problem.G, G)

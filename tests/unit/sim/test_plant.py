@@ -404,3 +404,43 @@ def test_every_friction_path_gives_aba_of_the_torque_less_friction(gamma, with_f
         expected = pin.aba(robot.model, robot.data, q, v, tau - tau_f)
         assert_allclose(plant.acceleration(q, v, tau), expected, rtol=1e-12, atol=1e-12)
         assert_allclose(plant.friction_torque(v), tau_f, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_revolute_arms_integrate_by_addition_to_the_bit(name):
+    """On revolute and prismatic joints the RK4 stages add q + h v instead of calling
+    pin.integrate: the same sums, so the same state to the last bit."""
+    import functools
+
+    robot = load_robot(name)
+    friction = JointFriction(coulomb=np.full(robot.nv, 0.1), viscous=np.full(robot.nv, 0.05))
+    plant = Plant(robot, Disturbances(friction=friction))
+    reference = Plant(robot, plant.disturbances)
+    reference._integrate = functools.partial(pin.integrate, reference._model)
+    assert plant._integrate is np.add
+    rng = np.random.default_rng(5)
+    q, v = pin.randomConfiguration(robot.model), rng.normal(size=robot.nv)
+    tau = rng.uniform(robot.tau_min, robot.tau_max)
+    q1, v1 = plant.advance(q, v, tau, 1e-3)
+    q2, v2 = reference.advance(q, v, tau, 1e-3)
+    assert_array_equal(q1, q2)
+    assert_array_equal(v1, v2)
+    assert np.max(np.abs(q1 - q)) > 1e-4  # it moved
+
+
+def test_a_continuous_joint_integrates_on_its_circle():
+    """A continuous joint's configuration is (cos, sin): pin.integrate keeps it on the
+    unit circle, where an addition would leave it."""
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "wheel")
+    model.appendBodyToJoint(joint, pin.Inertia(1.0, np.array([0.2, 0.0, 0.0]),
+                                               np.diag([0.01, 0.01, 0.01])), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tool", joint, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    from pathtrack.robot import RobotModel
+
+    plant = Plant(RobotModel.from_pinocchio(model, tool_frame="tool", torque_limits=[1.0]))
+    assert plant._integrate is not np.add
+    q, v = np.array([1.0, 0.0]), np.array([3.0])
+    for _ in range(200):
+        q, v = plant.advance(q, v, np.array([0.5]), 1e-3)
+    assert abs(np.hypot(*q) - 1.0) < 1e-12 and math.atan2(q[1], q[0]) > 0.6
