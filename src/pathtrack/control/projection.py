@@ -25,6 +25,7 @@ import time
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from pathtrack._linalg import solve
 from pathtrack.arrays import FloatArray
@@ -47,8 +48,10 @@ class ReachableSet:
     h: FloatArray
 
     def contains(self, xdd: FloatArray, tol: float = 1e-9) -> bool:
-        """Return True if ``G xdd <= h + tol``."""
-        return bool(np.all(self.G @ xdd <= self.h + tol))
+        """Return True if ``G xdd <= h + tol`` (False if ``xdd`` is not finite)."""
+        if not self.h.size:
+            return True
+        return bool(float((self.G.dot(xdd) - self.h).max()) <= tol)
 
 
 def sdd_interval(
@@ -344,6 +347,7 @@ class Projector:
         # daqp is called directly, with the arguments qpsolvers' daqp interface passes it
         # (the same answer without the Problem and Solution objects: 4-5 us against 12 us)
         self._daqp = _daqp_solve() if solver == "daqp" else None
+        self._daqp_rows: dict[int, tuple[FloatArray, npt.NDArray[np.intc]]] = {}
         self.last_solve_time = 0.0
 
     def solve(self, P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray) -> FloatArray:
@@ -378,20 +382,30 @@ class Projector:
             return self._run(self._problem(P=P, q=q, G=G, h=h), what)
         G = np.ascontiguousarray(G, dtype=float)
         h = np.ascontiguousarray(h, dtype=float)
+        blower, sense = self._daqp_bounds(h.size)
         start = time.perf_counter()
         try:
             x, _, exitflag, _ = self._daqp(np.ascontiguousarray(P, dtype=float),
                                            np.ascontiguousarray(q, dtype=float), G, h,
-                                           np.full(h.size, -1e30), np.zeros(h.size, np.intc))
+                                           blower, sense)
         except Exception as exc:  # noqa: BLE001 - any solver failure becomes a SolverError
             raise SolverError(f"QP solver 'daqp' failed: {exc}",
                               self._problem(P=P, q=q, G=G, h=h)) from exc
         finally:
             self.last_solve_time = time.perf_counter() - start
-        if exitflag <= 0 or not np.all(np.isfinite(x)):
+        if exitflag <= 0 or not math.isfinite(sum(x.tolist())):
             raise SolverError(f"QP solver 'daqp' found no {what} (exit flag {exitflag})",
                               self._problem(P=P, q=q, G=G, h=h))
-        return np.asarray(x, dtype=float)
+        return x
+
+    def _daqp_bounds(self, rows: int) -> tuple[FloatArray, npt.NDArray[np.intc]]:
+        """daqp's lower bounds (none: -1e30, as qpsolvers passes) and constraint kinds
+        (0: inequality) for ``rows`` rows, made once per row count. daqp reads them
+        only (it takes writable buffers; checked in the tests by reusing one projector)."""
+        bounds = self._daqp_rows.get(rows)
+        if bounds is None:
+            bounds = self._daqp_rows[rows] = (np.full(rows, -1e30), np.zeros(rows, np.intc))
+        return bounds
 
     def _run(self, problem: qpsolvers.Problem, what: str) -> FloatArray:
         """Solve ``problem``, timed (``last_solve_time``); a failure is a SolverError."""
@@ -421,11 +435,10 @@ def pull_inside(xdd: FloatArray, reachable: ReachableSet) -> FloatArray:
     (always near the nominal trajectory, Section IV-A); otherwise the result
     is the origin, the safest normal command there is.
     """
-    g = reachable.G @ xdd
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratios = np.where(g > 0, reachable.h / g, math.inf)
-    alpha = float(np.clip(np.min(ratios, initial=1.0), 0.0, 1.0))
-    return alpha * xdd
+    g = reachable.G.dot(xdd)
+    ahead = g > 0  # the rows xdd moves toward; only they bound alpha
+    alpha = float((reachable.h[ahead] / g[ahead]).min(initial=1.0))
+    return (0.0 if alpha < 0.0 else alpha) * xdd
 
 
 # Tolerances that make the iterative solvers exact enough for torque limits to hold.

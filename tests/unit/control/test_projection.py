@@ -96,7 +96,12 @@ def test_unknown_solver_lists_the_installed_ones():
         Projector("nosuch")
 
 
-@pytest.mark.skipif("daqp" not in qpsolvers.available_solvers, reason="daqp not installed")
+#: One projector for every example: what it keeps between solves (daqp's bounds and
+#: constraint kinds per row count) must not change an answer.
+_DAQP = Projector("daqp") if "daqp" in qpsolvers.available_solvers else None
+
+
+@pytest.mark.skipif(_DAQP is None, reason="daqp not installed")
 @pytest.mark.parametrize("n", [2, 3, 6, 7])
 @given(seed=seeds)
 def test_daqp_called_directly_answers_as_through_qpsolvers(n, seed):
@@ -106,7 +111,7 @@ def test_daqp_called_directly_answers_as_through_qpsolvers(n, seed):
     M_x, m_s, lower, upper, _ = _random_problem(rng, n)
     xdd_c = rng.normal(scale=20.0, size=n - 1)
     reachable = reachable_set(M_x, m_s, lower, upper)
-    direct = Projector("daqp").solve(np.eye(n - 1), -xdd_c, reachable.G, reachable.h)
+    direct = _DAQP.solve(np.eye(n - 1), -xdd_c, reachable.G, reachable.h)
     problem = qpsolvers.Problem(P=np.eye(n - 1), q=-xdd_c, G=reachable.G, h=reachable.h)
     through = qpsolvers.solve_problem(problem, solver="daqp").x
     np.testing.assert_array_equal(direct, through)
