@@ -50,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="the tests that run against each mutant")
     parser.add_argument("--max-children", type=int, default=2, help="parallel mutants")
     parser.add_argument("--json", default=None, help="write the report here")
+    parser.add_argument("--show", action="store_true",
+                        help="add each survivor's diff to the report (mutmut show)")
     args = parser.parse_args(argv)
     mutmut = shutil.which("mutmut") or str(Path(sys.executable).parent / "mutmut")
     if not Path(mutmut).exists():
@@ -75,14 +77,17 @@ def main(argv: list[str] | None = None) -> int:
         stats = json.loads((work / "mutants" / "mutmut-cicd-stats.json").read_text())
         listing = subprocess.run([mutmut, "results"], cwd=work, check=True,
                                  capture_output=True, text=True).stdout
-    survivors = sorted(line.split(":")[0].strip() for line in listing.splitlines()
-                       if line.strip().endswith(": survived"))
+        survivors = sorted(line.split(":")[0].strip() for line in listing.splitlines()
+                           if line.strip().endswith(": survived"))
+        diffs = {name: subprocess.run([mutmut, "show", name], cwd=work, check=False,
+                                      capture_output=True, text=True).stdout
+                 for name in survivors} if args.show else {}
     tested = stats["total"] - stats["no_tests"] - stats["skipped"]
     score = stats["killed"] / tested if tested else float("nan")
     report = {"modules": args.modules, "tests": args.tests, "elapsed_s": round(elapsed, 1),
               **{k: stats[k] for k in ("total", "killed", "survived", "timeout",
                                        "suspicious", "no_tests", "skipped")},
-              "score": score, "survivors": survivors}
+              "score": score, "survivors": survivors, **({"diffs": diffs} if diffs else {})}
     print(f"{stats['total']} mutants in {elapsed:.0f} s: {stats['killed']} killed, "
           f"{stats['survived']} survived, {stats['timeout']} timed out, {stats['no_tests']} "
           f"without tests; score {100 * score:.1f} %")

@@ -127,7 +127,7 @@ def test_plan_sample_gives_the_trajectory_in_time_with_the_planners_torques():
     expected = a[nodes] * profile.u[nodes, None] + b[nodes] * profile.x[nodes, None] + c[nodes]
     # the samples' torques are exact (IK at each time): the planner's rows equal them at
     # the joint path's solved nodes, and within the interpolation's error elsewhere
-    # (measured 2.9e-11 and 3.2e-6 N m, against limits of 2 and 1 N m)
+    # (measured 2.9e-11 and 3.0e-6 N m, against limits of 2 and 1 N m)
     solved = plan.joint_path.solved[nodes].astype(bool)
     assert 30 < solved.sum() < 150
     np.testing.assert_allclose(samples.tau[solved], expected[solved], rtol=0, atol=1e-9)

@@ -395,9 +395,10 @@ def compute_joint_path(
     2. each segment's midpoint node is solved from its interpolated guess; the
        difference is the interpolation error of the segment. The error of its two
        halves is expected smaller by the ratio seen from the segment's parent to it,
-       at most 16 in ``q''`` and 64 in ``q`` (quintic Hermite interpolation errs by
+       at most 16 in ``q''`` and 32 in ``q`` (quintic Hermite interpolation errs by
        O(h^4) and O(h^6) on a smooth path; less where the path is less smooth), with a
-       factor 2 to spare; at the first level, without a parent, by 4 and 16. Halves
+       factor 2 to spare; the first level's parents are pairs of continuation segments
+       (else the ratio is taken as 4 and 8). Halves
        whose expected error exceeds a tolerance are split again; a midpoint that lands
        far from its guess (another branch) makes the segment follow node by node.
 
@@ -452,10 +453,11 @@ def compute_joint_path(
 #: The continuation pass of :func:`compute_joint_path` leaves at least this many segments.
 _COARSE_SEGMENTS = 16
 
-#: How much a quintic Hermite segment's error in ``q''`` and in ``q`` shrinks when it is
-#: halved, on a smooth joint path (O(h^4) and O(h^6)); where the path is less smooth (a
-#: Frenet curve's knots, a junction) the errors shrink less, as measured.
-_SMOOTH_RATIOS = (16.0, 64.0)
+#: How much a quintic Hermite segment's error in ``q''`` and in ``q`` shrinks at most when
+#: it is halved: 16 on a smooth joint path (O(h^4) in ``q''``); 32 in ``q``, not the 64 of
+#: its O(h^6): with 64 a closed figure-eight (a Frenet curve, C^3 at its knots) ended
+#: 1.5e-9 rad off against 1e-9 (2.6e-10 with 32). Less smooth paths shrink less, as measured.
+_SMOOTH_RATIOS = (16.0, 32.0)
 
 
 def _halves_error(error: float, parent: float | None, smooth: float) -> float:

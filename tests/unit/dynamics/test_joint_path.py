@@ -102,15 +102,15 @@ def test_interpolated_nodes_are_within_the_tolerance_of_the_solved_ones(joint_pa
     exact = compute_joint_path(dynamics, path.s, q_seed,
                                IKSettings(interpolation_tolerance=0.0))
     solved = path.solved.astype(bool)
-    # 57-95 of the 401 nodes solved (the continuation over every 16th, then midpoints)
+    # 63-97 of the 401 nodes solved (the continuation over every 16th, then midpoints)
     assert exact.solved.all() and 0.1 < solved.mean() < 0.3
     scale = float(np.max(np.abs(exact.ddq)))
     # solved nodes: the same Newton solution from another guess
     assert np.max(np.abs(path.q[solved] - exact.q[solved])) < 1e-11
     assert np.max(np.abs(path.ddq[solved] - exact.ddq[solved])) < 1e-8 * scale
     # interpolated: q'' within the tolerance (relative to max |q''|) of IKSettings, 4e-6,
-    # measured 1.2e-6 / 1.7e-6 / 2.0e-6; q' and q within h / 2 and h^2 / 8 of that
-    # (q measured 4.0e-10 to 4.2e-10 rad)
+    # measured 6.4e-7 / 1.7e-6 / 1.2e-6; q' and q within h / 2 and h^2 / 8 of that
+    # (q measured 2.1e-10 to 2.6e-10 rad)
     tolerance = IKSettings().interpolation_tolerance * scale
     assert np.max(np.abs(path.ddq - exact.ddq)) <= tolerance
     h = float(np.max(np.diff(path.s[solved])))
