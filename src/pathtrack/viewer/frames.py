@@ -112,7 +112,7 @@ def playback_frames(
     nominal_q = None
     if nominal is not None:
         s = np.atleast_1d(nominal.profile.s_at_time(times - t[0]))
-        nominal_q = np.array([nominal.joint_path.evaluate(float(si), robot)[0] for si in s])
+        nominal_q = nominal.joint_path.evaluate_many(s, robot)[0]
     return PlaybackFrames(
         time=times, sample=sample, q=np.array(rollout.q[sample]), saturated=saturated,
         nominal_q=nominal_q, fps=float(fps), speed=float(speed),

@@ -180,3 +180,68 @@ def test_either_tolerance_zero_solves_every_node():
         assert compute_joint_path(dynamics, grid, [-0.5, 1.2], settings).solved.all()
     assert IKSettings().interpolates
     assert not compute_joint_path(dynamics, grid, [-0.5, 1.2]).solved.all()
+
+
+def test_a_midpoint_far_from_its_guess_makes_the_segment_follow_node_by_node(monkeypatch):
+    """Where a midpoint lands far from its interpolated guess (another branch near), the
+    segment is solved by continuation node by node: the result is the all-solved path and
+    every node of that segment is solved."""
+    dynamics, _, q_seed = build_system("planar2-polar")
+    grid = np.linspace(*dynamics.coords.s_range, 401)
+    exact = compute_joint_path(dynamics, grid, q_seed, IKSettings(interpolation_tolerance=0))
+    original_refine, original_check = _Nodes.refine, _Nodes._check_jump
+    state = {"refining": False, "failed": None}
+
+    def refine(self, segments):
+        state["refining"] = True
+        try:
+            return original_refine(self, segments)
+        finally:
+            state["refining"] = False
+
+    def check_jump(self, a, b, correction):
+        if state["refining"] and state["failed"] is None:
+            state["failed"] = a  # the first midpoint: as if it had jumped
+            raise KinematicsError("a planted jump", s=float(self.s[b]))
+        return original_check(self, a, b, correction)
+
+    monkeypatch.setattr(_Nodes, "refine", refine)
+    monkeypatch.setattr(_Nodes, "_check_jump", check_jump)
+    path = compute_joint_path(dynamics, grid, q_seed)
+    a = state["failed"]
+    assert a == 0  # the first segment of the first level: nodes 0 .. 16
+    assert path.solved[a:a + 17].all() and not path.solved.all()
+    assert np.max(np.abs(path.q - exact.q)) < 1e-9
+
+
+def test_a_continuous_joint_arm_interpolates_on_its_circles():
+    """planar2 built with continuous joints (nq = 4, nv = 2): the interpolated nodes stay
+    on the joints' unit circles and match the all-solved path."""
+    import pinocchio as pin
+
+    from pathtrack.robot import RobotModel
+
+    model = pin.Model()
+    parent = 0
+    for k, (offset, mass) in enumerate([(0.0, 1.0), (0.3, 0.5)], start=1):
+        placement = pin.SE3(np.eye(3), np.array([offset, 0.0, 0.0]))
+        parent = model.addJoint(parent, pin.JointModelRUBZ(), placement, f"joint{k}")
+        model.appendBodyToJoint(parent, pin.Inertia(mass, np.array([0.15, 0.0, 0.0]),
+                                                    np.diag([1e-4, mass * 0.0075, mass * 0.0075])),
+                                pin.SE3.Identity())
+    model.addFrame(pin.Frame("tool", parent, pin.SE3(np.eye(3), np.array([0.3, 0, 0])),
+                             pin.FrameType.OP_FRAME))
+    robot = RobotModel.from_pinocchio(model, tool_frame="tool", torque_limits=[2.0, 1.0])
+    dynamics = PathDynamics(robot, PolarCircle([0.4, 0.0], 0.1))
+    grid = np.linspace(0.0, 2 * np.pi, 401)
+    seed = np.array([np.cos(-0.5), np.sin(-0.5), np.cos(1.2), np.sin(1.2)])
+    exact = compute_joint_path(dynamics, grid, seed, IKSettings(interpolation_tolerance=0))
+    path = compute_joint_path(dynamics, grid, seed)
+    assert not path.solved.all()
+    radii = np.hypot(path.q[:, 0::2], path.q[:, 1::2])
+    assert np.max(np.abs(radii - 1.0)) < 1e-12
+    angles = np.arctan2(path.q[:, 1::2], path.q[:, 0::2])
+    exact_angles = np.arctan2(exact.q[:, 1::2], exact.q[:, 0::2])
+    assert np.max(np.abs(angles - exact_angles)) < 1e-9
+    scale = float(np.max(np.abs(exact.ddq)))
+    assert np.max(np.abs(path.ddq - exact.ddq)) <= IKSettings().interpolation_tolerance * scale
