@@ -245,3 +245,16 @@ def test_a_continuous_joint_arm_interpolates_on_its_circles():
     assert np.max(np.abs(angles - exact_angles)) < 1e-9
     scale = float(np.max(np.abs(exact.ddq)))
     assert np.max(np.abs(path.ddq - exact.ddq)) <= IKSettings().interpolation_tolerance * scale
+
+
+@pytest.mark.parametrize(("name", "most"), [("paper", 80), ("planar3", 105), ("ur5", 70)])
+def test_the_shipped_paths_solve_few_of_their_1001_nodes(name, most):
+    """What the interpolation saves, as a count (deterministic, unlike a time): measured
+    75 / 99 / 65 solved nodes. Without the parents' measured ratios (the first level's
+    from the coarse pairs, or every level's) 91 / 107-119 / 81."""
+    from pathtrack.experiment import load_experiment
+
+    experiment = load_experiment(name)
+    dynamics = PathDynamics(experiment.robot, experiment.coords)
+    grid = np.linspace(*experiment.coords.s_range, 1001)
+    assert compute_joint_path(dynamics, grid, experiment.q_start).solved.sum() <= most
