@@ -179,27 +179,26 @@ def reachable_set(
         lower: ``tau_min - b~``, shape ``(nv,)``.
         upper: ``tau_max - b~``, shape ``(nv,)``.
     """
-    # Joint i with sigma_i = m~s_i != 0 bounds sdd on both sides: with w_i = |sigma_i|,
-    # a_i = sgn(sigma_i) M~x_i and (L_i, U_i) = (l_i, u_i), or (-u_i, -l_i) where
-    # sigma_i < 0, it allows (L_i - a_i xdd) / w_i <= sdd <= (U_i - a_i xdd) / w_i.
-    # "sdd_min_i <= sdd_max_j", times w_i w_j > 0, is the half-space
-    #     (w_i a_j - w_j a_i) xdd <= w_i U_j - w_j L_i;
-    # pairs i = j always hold. Joints with sigma_i = 0 keep l_i <= M~x_i xdd <= u_i.
-    bounding = m_s != 0.0
+    # Joint i with sigma_i = m~s_i != 0 bounds sdd on both sides: with C_i = M~x_i / sigma_i
+    # and the bounds (l_i / sigma_i, u_i / sigma_i) sorted into (lo_i, hi_i), it allows
+    # lo_i - C_i xdd <= sdd <= hi_i - C_i xdd. "sdd_min_i <= sdd_max_j" is the half-space
+    #     (C_j - C_i) xdd <= hi_j - lo_i
+    # (the pair's row of the Fourier-Motzkin elimination, divided by |sigma_i sigma_j|);
+    # pairs i = j always hold. Joints with sigma_i = 0 keep l_i <= M~x_i xdd <= u_i; so do
+    # those with |sigma_i| <= 1e-12 max |sigma| (as in interval_from_torques, whose sdd
+    # interval must agree with this set; 1 / sigma_i would overflow there).
+    magnitude = np.abs(m_s)
+    bounding = magnitude > 1e-12 * float(magnitude.max(initial=0.0))
     every = bool(bounding.all())  # the usual case: no boolean indexing
     sigma = m_s if every else m_s[bounding]
-    M_b = M_x if every else M_x[bounding]
-    lower_b = lower if every else lower[bounding]
-    upper_b = upper if every else upper[bounding]
-    positive = sigma > 0
-    weight = np.abs(sigma)
-    A = np.where(positive[:, None], M_b, -M_b)
-    U = np.where(positive, upper_b, -lower_b)
-    L = np.where(positive, lower_b, -upper_b)
-    k = weight.size
+    C = (M_x if every else M_x[bounding]) / sigma[:, None]
+    a = (lower if every else lower[bounding]) / sigma
+    b = (upper if every else upper[bounding]) / sigma
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    k = sigma.size
     i, j = _OFF_DIAGONAL[k] if k < len(_OFF_DIAGONAL) else _off_diagonal(k)
-    G = weight[i, None] * A[j] - weight[j, None] * A[i]
-    h = weight[i] * U[j] - weight[j] * L[i]
+    G = C[j] - C[i]
+    h = hi[j] - lo[i]
     if not every:
         free = ~bounding
         G = np.concatenate([G, M_x[free], -M_x[free]])

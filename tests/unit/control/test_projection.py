@@ -77,10 +77,15 @@ def test_reachable_set_agrees_with_the_sdd_interval(seed):
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 7))
     M_x, m_s, lower, upper, _ = _random_problem(rng, n)
-    if rng.uniform() < 0.3:
-        M_x[0] *= 1.0
+    draw = rng.uniform()
+    if draw < 0.3:
         m_s[0] = 0.0  # a joint whose m~s vanishes (eq 22's note)
+    elif draw < 0.45:
+        m_s[0] = 1e-300  # one so small that 1 / m~s overflows: it counts as vanished
+    elif draw < 0.6:
+        m_s[0] = 1e-13 * np.abs(m_s).max()  # below the interval's 1e-12 relative: vanished
     reachable = reachable_set(M_x, m_s, lower, upper)
+    assert np.all(np.isfinite(reachable.G)) and np.all(np.isfinite(reachable.h))
     for _ in range(20):
         xdd = rng.normal(scale=2.0, size=n - 1)
         s_lo, s_hi = sdd_interval(M_x, m_s, lower, upper, xdd)
