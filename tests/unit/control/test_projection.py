@@ -129,3 +129,69 @@ def test_daqp_called_directly_reports_an_infeasible_qp_with_its_problem(monkeypa
     with pytest.raises(SolverError, match=r"'daqp' found no solution \(exit flag -?\d+\)") as info:
         projector.solve(np.eye(1), np.zeros(1), G, np.array([-1.0, -1.0]))  # x <= -1, x >= 1
     assert info.value.problem is not None and np.array_equal(info.value.problem.G, G)
+
+
+def test_contains_is_the_half_spaces_with_their_tolerance():
+    from pathtrack.control.projection import ReachableSet
+
+    box = ReachableSet(G=np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]]),
+                       h=np.array([1.0, 2.0, 0.5]))
+    assert box.contains(np.array([0.5, 0.0])) and box.contains(np.array([-2.0, 0.5]))
+    assert box.contains(np.array([1.0 + 5e-10, 0.0]))  # within the default 1e-9
+    assert not box.contains(np.array([1.0 + 2e-9, 0.0]))
+    assert not box.contains(np.array([1.0 + 5e-10, 0.0]), 0.0)
+    assert not box.contains(np.array([0.0, 0.6])) and not box.contains(np.array([-2.1, 0.0]))
+    assert not box.contains(np.array([np.nan, 0.0]))
+    assert ReachableSet(G=np.zeros((0, 2)), h=np.zeros(0)).contains(np.array([1e9, -1e9]))
+
+
+def test_pull_inside_scales_toward_the_origin_onto_the_boundary():
+    from pathtrack.control.projection import ReachableSet, pull_inside
+
+    box = ReachableSet(G=np.array([[1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]),
+                       h=np.array([1.0, 2.0, 2.0]))
+    inside = np.array([0.5, -1.0])
+    np.testing.assert_array_equal(pull_inside(inside, box), inside)  # alpha = 1
+    outside = np.array([4.0, 2.0])  # rows 1 and 2 ahead: alpha = min(1/4, 2/2) = 0.25
+    np.testing.assert_allclose(pull_inside(outside, box), [1.0, 0.5], rtol=1e-15)
+    # a set that leaves out the origin: alpha < 0 is clipped to 0 (the origin)
+    away = ReachableSet(G=np.array([[1.0, 0.0]]), h=np.array([-1.0]))
+    np.testing.assert_array_equal(pull_inside(np.array([3.0, 1.0]), away), [0.0, 0.0])
+
+
+def test_reachable_set_rows_are_unit_and_a_parallel_pair_bounds_nothing():
+    """Two joints whose rows M~x_i / m~s_i coincide give a pair row of zero: it is dropped
+    (it bounds nothing), the other rows are unit normals, and the set agrees with eq 22."""
+    rng = np.random.default_rng(11)
+    M_x, m_s, lower, upper, _ = _random_problem(rng, 4)
+    M_x[1] = M_x[0] * (m_s[1] / m_s[0])  # joints 0 and 1: parallel in (xdd, sdd)
+    reachable = reachable_set(M_x, m_s, lower, upper)
+    assert reachable.G.shape == (4 * 3 - 2, 3)  # 12 ordered pairs less the parallel two
+    np.testing.assert_allclose(np.linalg.norm(reachable.G, axis=1), 1.0, rtol=1e-14)
+    for _ in range(200):
+        xdd = rng.normal(scale=2.0, size=3)
+        s_lo, s_hi = sdd_interval(M_x, m_s, lower, upper, xdd)
+        margin = float(np.max(reachable.G @ xdd - reachable.h))
+        if abs(margin) > 1e-9:
+            assert (margin < 0) == (s_lo <= s_hi)
+
+
+@pytest.mark.skipif(_DAQP is None, reason="daqp not installed")
+def test_a_daqp_exception_is_a_solver_error_with_its_problem_and_the_time_is_kept(monkeypatch):
+    projector = Projector("daqp")
+    P, q, G, h = np.eye(2), np.array([1.0, -2.0]), np.array([[1.0, 1.0]]), np.array([0.5])
+    x = projector.solve(P, q, G, h)
+    # -q = (-1, 2) leaves x1 + x2 <= 0.5 by 0.5: projected along (1, 1) / 2
+    np.testing.assert_allclose(x, [-1.25, 1.75], atol=1e-12)
+    assert 0.0 < projector.last_solve_time < 0.5
+
+    def broken(*args):
+        raise ValueError("planted")
+
+    monkeypatch.setattr(projector, "_daqp", broken)
+    with pytest.raises(SolverError, match=r"QP solver 'daqp' failed: planted") as info:
+        projector.solve(P, q, G, h)
+    problem = info.value.problem
+    for name, value in (("P", P), ("q", q), ("G", G), ("h", h)):
+        np.testing.assert_array_equal(getattr(problem, name), value)
+    assert 0.0 < projector.last_solve_time < 0.5
