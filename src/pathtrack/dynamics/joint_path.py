@@ -435,8 +435,6 @@ def compute_joint_path(
         for a, b in zip(coarse[:-1], coarse[1:], strict=True):
             nodes.follow(a, b)
         segments = nodes.coarse_segments(coarse)
-        if segments:
-            nodes.scale = float(np.max(np.abs(nodes.ddQ[nodes.solved]), initial=0.0))
         while segments:
             segments = nodes.refine(segments)
     except PathDomainError as exc:
@@ -485,7 +483,8 @@ class _Nodes:
         self.solved = np.zeros(n, dtype=bool)
         self.C: FloatArray | None = None
         self.null: tuple[FloatArray, FloatArray] | None = None
-        #: The largest |q''| of the continuation's nodes: the interpolation's error scale.
+        #: The largest |q''| of the continuation's nodes: the interpolation's error scale
+        #: (set by coarse_segments).
         self.scale = 0.0
 
     def start(self, q_start: FloatArray) -> None:
@@ -516,11 +515,8 @@ class _Nodes:
     def follow(self, a: int, b: int) -> None:
         """Solve node ``b`` by continuation from the solved node ``a``, halving the step
         where the predictor does not carry."""
-        ds = float(self.s[b] - self.s[a])
-        predicted = pin.integrate(self.robot.model, self.Q[a],
-                                  self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
         try:
-            self._check_jump(a, b, self._solve(b, predicted))
+            self._check_jump(a, b, self._solve(b, self._predict(a, b)))
             if b - a > 1 and not self._tangents_agree(a, b):
                 raise KinematicsError("the step is too long for the predictor", s=float(self.s[b]))
         except (KinematicsError, PathDomainError):
@@ -536,7 +532,9 @@ class _Nodes:
     ) -> list[tuple[int, int, tuple[float, float] | None]]:
         """The continuation's segments ``(a, b, parent)`` that hold unsolved nodes; a pair
         of them ``(a, m), (m, b)`` of one length gets as ``parent`` the errors ``(q'', q)``
-        at ``m`` of the interpolation over ``(a, b)`` (the next level's first ratio)."""
+        at ``m`` of the interpolation over ``(a, b)`` (the next level's first ratio). Also
+        sets the error scale of ``q''``, the largest ``|q''|`` of the solved nodes."""
+        self.scale = float(np.max(np.abs(self.ddQ[self.solved]), initial=0.0))
         segments: list[tuple[int, int, tuple[float, float] | None]] = []
         nodes = np.array(coarse)
         a, m, b = nodes[:-2:2], nodes[1:-1:2], nodes[2::2]
@@ -605,10 +603,13 @@ class _Nodes:
 
     def _check_meets(self, a: int, b: int) -> None:
         """Raise if node ``b``, solved before, is not where continuation from ``a`` leads."""
+        self._check_jump(a, b, self.robot.difference(self._predict(a, b), self.Q[b]))
+
+    def _predict(self, a: int, b: int) -> FloatArray:
+        """The second-order predictor of node ``b`` from the solved node ``a``."""
         ds = float(self.s[b] - self.s[a])
-        predicted = pin.integrate(self.robot.model, self.Q[a],
-                                  self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
-        self._check_jump(a, b, self.robot.difference(predicted, self.Q[b]))
+        return pin.integrate(self.robot.model, self.Q[a],
+                             self.dQ[a] * ds + 0.5 * self.ddQ[a] * ds * ds)
 
     def _check_jump(self, a: int, b: int, correction: FloatArray) -> None:
         """Raise if node ``b`` lies farther from the predictor from node ``a`` (by the
