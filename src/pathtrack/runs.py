@@ -34,6 +34,7 @@ from pathtrack.planning.parametric import ParametricTorqueRows
 from pathtrack.planning.planner import Plan
 from pathtrack.robot.model import RobotModel
 from pathtrack.sim import (
+    DEFAULT_SUBSTEPS,
     PAPER_FRICTION_PLANAR2,
     Disturbances,
     JointFriction,
@@ -104,7 +105,10 @@ class PlantSettings:
         payload: Point mass at the tool, in [kg], ``>= 0`` (0: none).
         payload_offset: Position of the payload in the tool frame, 3 numbers, in [m].
         link_errors: Seeded random errors on every body's inertia, or None.
-        substeps: RK4 steps per control period, an int ``>= 1``.
+        substeps: RK4 steps per control period, an int ``>= 1``; None (the default):
+            :data:`~pathtrack.sim.plant.DEFAULT_SUBSTEPS`, or more where the plant's
+            friction makes RK4 unstable along the joint path
+            (:meth:`~pathtrack.sim.Plant.stable_substeps`).
     """
 
     disturbances: Disturbances = dataclasses.field(default_factory=Disturbances)
@@ -112,7 +116,7 @@ class PlantSettings:
     payload: float = 0.0
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     link_errors: LinkErrors | None = None
-    substeps: int = 4
+    substeps: int | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.disturbances, Disturbances):
@@ -133,13 +137,14 @@ class PlantSettings:
         if self.link_errors is not None and not isinstance(self.link_errors, LinkErrors):
             raise ModelError(f"PlantSettings.link_errors must be a LinkErrors or None, got "
                              f"{type(self.link_errors).__name__}")
-        if not (_is_integer(self.substeps) and self.substeps >= 1):
+        if not (self.substeps is None or (_is_integer(self.substeps) and self.substeps >= 1)):
             raise ModelError(f"PlantSettings.substeps must be an integer >= 1 (RK4 steps per "
-                             f"control period), got {self.substeps!r}")
+                             f"control period) or None (automatic), got {self.substeps!r}")
         object.__setattr__(self, "mass_scale", float(self.mass_scale))
         object.__setattr__(self, "payload", float(self.payload))
         object.__setattr__(self, "payload_offset", tuple(float(v) for v in offset))
-        object.__setattr__(self, "substeps", int(self.substeps))
+        if self.substeps is not None:
+            object.__setattr__(self, "substeps", int(self.substeps))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -258,11 +263,28 @@ def initial_state(spec: RunSpec, dynamics: PathDynamics, plan: Plan) -> PlantSta
     return PlantState(t=0.0, q=q, v=v)
 
 
-def make_plant(settings: PlantSettings, dynamics: PathDynamics) -> Plant:
+#: Joint-path nodes (about) at which automatic substeps check the friction's stiffness.
+_STIFFNESS_SAMPLES = 32
+
+
+def make_plant(
+    settings: PlantSettings,
+    dynamics: PathDynamics,
+    *,
+    configurations: npt.ArrayLike | None = None,
+    dt: float = 1e-3,
+) -> Plant:
     """Return the simulated arm: the controller's model changed as the settings say.
 
     Link errors first (drawn from ``np.random.default_rng(settings.link_errors.seed)``,
     so the same seed gives the same arm), then the mass scale, then the payload.
+
+    Args:
+        settings: The plant.
+        dynamics: The controller's model and path.
+        configurations: Where the run goes, shape ``(k, nq)``: with automatic substeps
+            (``settings.substeps`` None), the count is stable at each of them.
+        dt: Control period, in [s], for automatic substeps.
     """
     robot = dynamics.robot
     errors = settings.link_errors
@@ -273,7 +295,14 @@ def make_plant(settings: PlantSettings, dynamics: PathDynamics) -> Plant:
         robot = with_scaled_masses(robot, settings.mass_scale)
     if settings.payload:
         robot = with_payload(robot, settings.payload, settings.payload_offset)
-    return Plant(robot, settings.disturbances, substeps=settings.substeps)
+    if settings.substeps is not None:
+        return Plant(robot, settings.disturbances, substeps=settings.substeps)
+    plant = Plant(robot, settings.disturbances)
+    if configurations is None:
+        return plant
+    substeps = plant.stable_substeps(configurations, dt)
+    return plant if substeps == plant.substeps else Plant(robot, settings.disturbances,
+                                                          substeps=substeps)
 
 
 def plant_minimum_time(
@@ -330,8 +359,10 @@ def run(
             so that ``pathtrack play`` can rebuild the robot and the path).
     """
     controller = make_controller(spec, dynamics, plan)
-    plant = make_plant(spec.plant, dynamics)
     start = initial_state(spec, dynamics, plan)
+    path_q = plan.joint_path.q
+    plant = make_plant(spec.plant, dynamics, dt=spec.dt, configurations=np.vstack(
+        [start.q, path_q[::max(1, len(path_q) // _STIFFNESS_SAMPLES)], path_q[-1]]))
     t_max = spec.t_max if spec.t_max is not None else 3.0 * plan.duration + 0.5
     try:
         rollout = simulate(
@@ -567,7 +598,8 @@ def _plant_settings(plant: Table, nv: int, robot: RobotModel | None) -> PlantSet
                               what="a mass factor (1: the model's)")
     payload = plant.number("payload", 0.0, low=0.0, what="a mass [kg]")
     offset = plant.numbers("payload_offset", 3, (0.0, 0.0, 0.0), what=" [m]")
-    substeps = plant.integer("substeps", 4, low=1)
+    # absent: automatic (DEFAULT_SUBSTEPS, or more where the friction is stiff)
+    substeps = plant.integer("substeps", DEFAULT_SUBSTEPS, low=1) if "substeps" in plant else None
     try:
         return PlantSettings(
             disturbances=Disturbances(friction=friction, noise=noise),
@@ -595,7 +627,8 @@ def specs_from_tables(
     ``payload_offset`` ([x, y, z] in the tool frame, [m]); ``link_errors_seed`` with
     the optional bounds ``link_errors_mass``, ``link_errors_com``,
     ``link_errors_inertia`` (see :class:`LinkErrors`); ``torque_noise_std`` (nv
-    numbers, [N m]); ``substeps``. ``[controller]`` takes ``correction = true|false``
+    numbers, [N m]); ``substeps`` (absent: automatic, see :class:`PlantSettings`).
+    ``[controller]`` takes ``correction = true|false``
     or a ``[controller.correction]`` table of
     :class:`~pathtrack.control.estimation.CorrectionSettings` fields.
 

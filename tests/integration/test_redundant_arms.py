@@ -60,10 +60,11 @@ def test_the_plan_keeps_torque_and_velocity_limits(redundant):
 
 
 def test_undisturbed_the_arm_stays_on_the_path_and_on_its_joint_path(redundant):
-    """Measured: panda 0.0139 mm, 0.0007 deg, 1.0075 x the plan, posture within 0.0017 rad;
-    ur5 0.0641 mm, 1.0119 x (one 0.46 rad/s bounce at sf in the last period costs 4 ms of
-    its 0.432 s), 0.0003 rad. Conventional: 0.271 and 0.093 mm (ur5's plan is mostly at
-    its velocity limits, where the torques leave the conventional controller room)."""
+    """Measured: panda 0.0139 mm, 0.0007 deg, 1.0041 x the plan, posture within 0.0017 rad;
+    ur5 0.0641 mm, 1.0026 x (1.0119 x before the last period's braking was held to sd = 0:
+    it bounced to sd = -0.46 at sf), 0.0003 rad. Conventional: 0.271 and 0.093 mm (ur5's
+    plan is mostly at its velocity limits, where the torques leave the conventional
+    controller room)."""
     _, dynamics, plan, _ = redundant
     result = _run(redundant, runs.PlantSettings())
     summary = result.summary
@@ -71,8 +72,7 @@ def test_undisturbed_the_arm_stays_on_the_path_and_on_its_joint_path(redundant):
     assert summary.max_path_error_mm <= 0.1
     if dynamics.coords.dim == 6:
         assert summary.max_orientation_error_deg <= 0.05
-    assert summary.completion_time_s <= (1.01 if dynamics.coords.dim == 6 else 1.015) \
-        * plan.duration
+    assert summary.completion_time_s <= 1.01 * plan.duration
     assert np.nanmax(result.rollout.diagnostics["null_error"]) <= 0.05
 
 

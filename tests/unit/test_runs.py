@@ -25,7 +25,13 @@ from pathtrack.runs import (
     paper_runs,
     specs_from_tables,
 )
-from pathtrack.sim import PAPER_FRICTION_PLANAR2, Disturbances, default_friction
+from pathtrack.sim import (
+    DEFAULT_SUBSTEPS,
+    PAPER_FRICTION_PLANAR2,
+    Disturbances,
+    JointFriction,
+    default_friction,
+)
 from tests._experiments import PAPER_TOML
 
 
@@ -47,6 +53,27 @@ def test_plant_settings_defaults_and_conversions():
     assert settings.substeps == 3 and type(settings.substeps) is int
     default = PlantSettings()
     assert default.payload_offset == (0.0, 0.0, 0.0) and default.link_errors is None
+    assert default.substeps is None  # automatic
+
+
+def test_automatic_substeps_follow_the_friction_where_the_run_goes(dynamics, planar2):
+    """Substeps None: 4, or the count that keeps RK4 stable at the configurations given
+    (an explicit count is kept, and simulate warns if it is unstable)."""
+    stiff = Disturbances(friction=JointFriction([0.2, 0.1], [0.4, 0.2], 1e-3))
+    stretched, folded = np.zeros(2), np.array([0.0, 1.0])  # 12 and 6 substeps
+    auto = make_plant(PlantSettings(disturbances=stiff), dynamics,
+                      configurations=[folded, stretched], dt=1e-3)
+    assert auto.substeps == auto.stable_substeps([stretched], 1e-3) > DEFAULT_SUBSTEPS
+    folded_only = make_plant(PlantSettings(disturbances=stiff), dynamics,
+                             configurations=[folded], dt=1e-3)
+    assert DEFAULT_SUBSTEPS < folded_only.substeps < auto.substeps
+    assert make_plant(PlantSettings(disturbances=stiff), dynamics).substeps == DEFAULT_SUBSTEPS
+    explicit = make_plant(PlantSettings(disturbances=stiff, substeps=4), dynamics,
+                          configurations=[stretched], dt=1e-3)
+    assert explicit.substeps == 4
+    paper = make_plant(PlantSettings(disturbances=Disturbances(friction=PAPER_FRICTION_PLANAR2)),
+                       dynamics, configurations=[stretched, folded], dt=1e-3)
+    assert paper.substeps == DEFAULT_SUBSTEPS
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
@@ -182,6 +209,8 @@ def test_plant_keys_parse(planar2):
     plant = spec.plant
     assert plant.payload == 0.2 and plant.payload_offset == (0.0, 0.01, 0.0)
     assert plant.mass_scale == 1.1 and plant.substeps == 2
+    (default,) = _specs({}, robot=planar2)
+    assert default.plant.substeps is None  # absent: automatic
     assert plant.link_errors == LinkErrors(seed=4, mass=0.1, com=0.2, inertia=0.3)
     assert_array_equal(plant.disturbances.noise.std, [0.01, 0.02])
     assert plant.disturbances.friction is None

@@ -589,8 +589,13 @@ class PathTrackingController(Controller):
         profile = self._lookup
         sdd_c = sdd_command(profile, s, sd, self._ks, self._s_brake)
         sdd_c += self._stall_bias(s, sd)
+        dt = self.dt
+        if sd > 0.0 and sdd_c * dt < -sd:
+            # held for a period, no more deceleration than brings sd to 0: a stop within
+            # the period (the last one, braking to sf) would turn the arm back at
+            # -sd (ur5's position circle bounced to sd = -0.46 and lost 4 ms there)
+            sdd_c = -sd / dt
         if self._controllable:
-            dt = self.dt
             cap = (self._ctrl_margin * profile.sd_controllable(s + sd * dt + 0.5 * sdd_c * dt * dt)
                    - sd) / dt
             if cap < sdd_c:

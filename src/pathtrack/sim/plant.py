@@ -47,6 +47,12 @@ from pathtrack.sim.disturbances import Disturbances
 DEFAULT_SUBSTEPS = 4
 """RK4 steps per control period: a 0.25 ms plant step at a 1 kHz controller."""
 
+RK4_STABILITY_LIMIT = 2.785
+"""Classical RK4 is stable for a real eigenvalue ``-lambda`` while ``lambda h`` is below this."""
+
+STIFFNESS_SAFETY = 0.8
+"""Automatic substeps keep the friction's ``lambda h`` within this fraction of the limit."""
+
 SATURATION_RTOL = 1e-9
 """A joint counts as saturated when its torque is within this fraction of a limit."""
 
@@ -346,6 +352,26 @@ class Plant:
         M = pin.crba(self._model, self._data, q)
         eigenvalues = np.linalg.eigvals(np.linalg.solve(M, self._damping))
         return float(np.max(eigenvalues.real))
+
+    def stable_substeps(self, configurations: npt.ArrayLike, dt: float) -> int:
+        """Return the fewest RK4 steps per period ``dt`` that are stable at every configuration.
+
+        The count keeps :meth:`friction_stiffness` times the step within
+        :data:`STIFFNESS_SAFETY` of :data:`RK4_STABILITY_LIMIT`, and is at least
+        :data:`DEFAULT_SUBSTEPS`. A light joint with Coulomb friction is stiff: xarm7's
+        last link (0.17 kg) with 0.3 N m of friction has ``lambda`` = 2.2e5 1/s, 99 steps
+        per millisecond, where RK4 at the default 0.25 ms blows up.
+
+        Args:
+            configurations: The configurations the run passes through, shape ``(k, nq)``
+                (the joint path's nodes, say).
+            dt: Control period, in [s].
+        """
+        dt = _positive_dt(dt)
+        stiffness = max((self.friction_stiffness(q) for q in np.atleast_2d(configurations)),
+                        default=0.0)
+        needed = math.ceil(stiffness * dt / (STIFFNESS_SAFETY * RK4_STABILITY_LIMIT))
+        return max(DEFAULT_SUBSTEPS, needed)
 
     def mechanical_energy(self, q: npt.ArrayLike, v: npt.ArrayLike) -> float:
         """Return kinetic plus gravitational potential energy, in [J].

@@ -29,12 +29,17 @@ from pathtrack._npz import read_archive
 from pathtrack.arrays import FloatArray
 from pathtrack.control.base import Controller, ControlOutput, ControlStatus, PlantState
 from pathtrack.exceptions import PathtrackError, PathtrackWarning, ShapeError, SimulationDiverged
-from pathtrack.sim.plant import BoolArray, Plant, _positive_dt, dof_names
+from pathtrack.sim.plant import (
+    RK4_STABILITY_LIMIT,
+    STIFFNESS_SAFETY,
+    BoolArray,
+    Plant,
+    _positive_dt,
+    dof_names,
+)
 
 ROLLOUT_FORMAT = "pathtrack.rollout"
 ROLLOUT_FORMAT_VERSION = 1
-RK4_STABILITY_LIMIT = 2.785
-"""RK4 is stable for real negative eigenvalues ``lambda`` with ``|lambda| h`` below this."""
 
 _ARRAYS = ("t", "q", "v", "tau_cmd", "tau", "saturated", "status", "progress")
 
@@ -495,7 +500,7 @@ def _check_stiffness(plant: Plant, q0: FloatArray, dt: float) -> None:
     stiffness = plant.friction_stiffness(q0)
     h = dt / plant.substeps
     if stiffness * h > RK4_STABILITY_LIMIT:
-        needed = math.ceil(stiffness * dt / (0.8 * RK4_STABILITY_LIMIT))
+        needed = math.ceil(stiffness * dt / (STIFFNESS_SAFETY * RK4_STABILITY_LIMIT))
         warnings.warn(
             f"joint friction makes the dynamics stiff at the initial configuration "
             f"(eigenvalue {stiffness:.3g} 1/s): RK4 with step {h:.3g} s is unstable "

@@ -211,6 +211,26 @@ def test_past_the_end_an_arm_coming_back_is_braked_to_stop_at_the_end(lookup):
             assert back == pytest.approx(-ahead, rel=1e-9)
 
 
+def test_the_last_period_brakes_to_rest_and_does_not_turn_the_arm_back(paper, lookup):
+    """A hair short of sf and still moving, eq (23)'s braking to sf stops the arm within
+    the period; held for the whole period it would turn the arm back (ur5's position
+    circle bounced to sd = -0.46 and finished 1.0119 x its plan). The command is the
+    deceleration that brings sd to 0 in one period, and the arm stays forwards."""
+    dynamics, plan = paper
+    table, s_brake = lookup
+    sf = dynamics.coords.s_range[1]
+    dt = 1e-3
+    # inside the s tolerance, joints faster than Arrival.joint_speed, within the torque box
+    for remaining, speed in ((2e-6, 0.012), (5e-6, 0.015)):
+        q, v = _on_path(dynamics, plan, sf - remaining, speed=speed)
+        out = _status_at_the_end(dynamics, plan, q, v)
+        sd = out.diagnostics["sd"]
+        assert sd > 0.0
+        braking = sdd_command(table, out.diagnostics["s"], sd, 20.0, s_brake)
+        assert braking * dt < -1.5 * sd  # eq (23) alone: sd would end below -sd / 2
+        assert out.diagnostics["sdd"] == pytest.approx(-sd / dt, rel=1e-12)
+
+
 # ------------------------------------------------------------------ stall guard
 def test_stall_guard_builds_up_while_the_arm_lags_and_decays_when_it_moves(paper):
     dynamics, plan = paper

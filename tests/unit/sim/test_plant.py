@@ -19,6 +19,7 @@ from pathtrack.exceptions import ModelError, PathtrackWarning, ShapeError
 from pathtrack.robot import OperationalSpace, load_robot
 from pathtrack.sim import (
     DEFAULT_SMOOTHING,
+    DEFAULT_SUBSTEPS,
     PAPER_FRICTION_PLANAR2,
     Disturbances,
     JointFriction,
@@ -231,6 +232,37 @@ def test_default_smoothing_is_stable_where_1e_3_chatters():
     assert final[1e-3][0] > 2.785 > 1.0 > final[DEFAULT_SMOOTHING][0]
     assert final[1e-3][1] > 1e-4  # chatters about v = 0
     assert final[DEFAULT_SMOOTHING][1] < 1e-9  # comes to rest
+
+
+def test_stable_substeps_bring_a_stiff_friction_to_rest_where_the_default_chatters():
+    """Friction at eps = 1e-3 on planar2 stretched: lambda h > 2.785 at the default 0.25 ms.
+    ``stable_substeps`` holds lambda h at 0.8 of the limit (the fewest steps that do), and
+    with it the arm comes to rest; one step fewer per period would be over 0.8 x 2.785."""
+    robot = _robot("planar2")
+    friction = Disturbances(friction=JointFriction([0.2, 0.1], [0.4, 0.2], 1e-3))
+    plant = Plant(robot, friction)
+    q_stretched, q_folded = np.zeros(2), np.array([0.0, 2.5])
+    stiffness = plant.friction_stiffness(q_stretched)
+    assert stiffness > plant.friction_stiffness(q_folded)  # the stretched arm is the stiffest
+    n = plant.stable_substeps([q_folded, q_stretched], 1e-3)
+    assert n == math.ceil(stiffness * 1e-3 / (0.8 * 2.785))
+    assert n > DEFAULT_SUBSTEPS
+    assert stiffness * 1e-3 / n <= 0.8 * 2.785 < stiffness * 1e-3 / (n - 1)
+    assert plant.stable_substeps([q_folded], 1e-3) < n  # the stiffness where the run goes
+    assert plant.stable_substeps(q_stretched, 2e-3) in (2 * n - 1, 2 * n)  # a longer period
+    final = {}
+    for substeps in (DEFAULT_SUBSTEPS, n):
+        stepped = Plant(robot, friction, substeps=substeps)
+        q, v = q_stretched, np.array([0.05, -0.05])
+        for _ in range(300):
+            q, v = stepped.advance(q, v, np.zeros(2), 1e-3)
+        final[substeps] = np.abs(v).max()
+    assert final[DEFAULT_SUBSTEPS] > 1e-4  # chatters about v = 0
+    assert final[n] < 1e-9  # comes to rest
+    # without friction, or with the default smoothing, the default count is kept
+    assert Plant(robot).stable_substeps([q_stretched], 1e-3) == DEFAULT_SUBSTEPS
+    paper = Plant(robot, Disturbances(friction=PAPER_FRICTION_PLANAR2))
+    assert paper.stable_substeps([q_stretched, q_folded], 1e-3) == DEFAULT_SUBSTEPS
 
 
 class _Zero(Controller):
