@@ -86,7 +86,9 @@ class CorrectionSettings:
             Coulomb columns, in [rad/s].
         creep_speed: Joint speed scale at which the Coulomb compensation takes
             the direction of forward motion along the path instead of the
-            measured velocity (breaks static friction at rest), in [rad/s].
+            measured velocity (breaks static friction at rest), in [rad/s]. The
+            controller adds the joint rates that close the normal error at eq (20)'s
+            rate (``Kv^-1 Kp e``), so that friction does not hold an error either.
     """
 
     enabled: bool = True
@@ -398,11 +400,12 @@ class ModelEstimator:
 
         Args:
             v: Joint velocity, ``nv`` floats, in [rad/s].
-            forward: Joint velocity direction of forward motion along the path (``q'``
-                at the current ``s``), ``nv`` floats.
-            scale: Factor taking ``forward`` to the creep speed. Where a joint is
-                slower than ``scale * forward`` the Coulomb term takes that
-                direction, so that the command breaks static friction at rest.
+            forward: The joint velocity the arm is to take from rest, ``nv`` floats:
+                forward motion along the path (``q'`` at the current ``s``), plus the
+                controller's approach to the path.
+            scale: Factor on ``forward``. Where a joint is slower than
+                ``scale * forward`` the Coulomb term takes that direction, so that
+                the command breaks static friction at rest.
         """
         zeros = [0.0] * len(v)
         return self.with_friction(v, forward, scale, zeros, zeros, zeros)[0]

@@ -177,6 +177,8 @@ class PathTrackingController(Controller):
                      np.diag(self._Ki).tolist(), strict=True))
             if gains_diagonal else None
         )
+        # Kv^-1 Kp: the rate at which eq (20)'s PD drives a held normal error back [1/s]
+        self._approach = np.linalg.solve(self._Kv, self._Kp)
         self._ks = float(gains.ks)
         self._x_desired = np.asarray(dynamics.coords.x_desired, dtype=float)
         self._x_desired_list = self._x_desired.tolist()
@@ -302,8 +304,13 @@ class PathTrackingController(Controller):
                 remaining = (self._sf - s) / self._s_tol
                 if remaining < 1.0:
                     scale *= remaining if remaining > -1.0 else -1.0
+            # a joint at rest is driven forwards along the path at the creep speed, and
+            # towards the path at the rate the PD asks for (Kv^-1 Kp e): static friction
+            # that holds a normal error is broken too
+            towards = ps.H[:, :-1].dot(self._approach.dot(error)).tolist()
+            direction = [h * scale + c for h, c in zip(hs, towards, strict=True)]
             b_tilde, lower_l, upper_l = estimator.with_friction(
-                state.v.tolist(), hs, scale, b_tilde, lower_l, upper_l)
+                state.v.tolist(), direction, 1.0, b_tilde, lower_l, upper_l)
             shifted = True
         box = None
         pairwise = False  # one null direction: the sdd interval by interval_with_null

@@ -13,6 +13,7 @@ from pathtrack.control import path_tracking
 from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import ControlStatus, PlantState
 from pathtrack.control.estimation import CorrectionSettings
+from pathtrack.control.gains import TrackingGains
 from pathtrack.control.path_tracking import (
     TORQUE_CHECK_RTOL,
     Arrival,
@@ -229,6 +230,40 @@ def test_the_last_period_brakes_to_rest_and_does_not_turn_the_arm_back(paper, lo
         braking = sdd_command(table, out.diagnostics["s"], sd, 20.0, s_brake)
         assert braking * dt < -1.5 * sd  # eq (23) alone: sd would end below -sd / 2
         assert out.diagnostics["sdd"] == pytest.approx(-sd / dt, rel=1e-12)
+
+
+def test_at_rest_off_the_path_the_friction_compensation_pushes_towards_the_path(paper):
+    """At the end, at rest, 2 mm outside the circle: the forward creep has faded there, so
+    a Coulomb estimate would add nothing at v = 0, and static friction would hold the
+    error (xarm7's light wrist stayed 0.09 deg off its orientation). The compensation
+    takes the direction of the joint rates that close the error at eq (20)'s rate
+    Kv^-1 Kp e: f_i = c_i tanh(d_i / eps), d = H_x Kv^-1 Kp e."""
+    dynamics, plan = paper
+    sf = dynamics.coords.s_range[1]
+    q, v = _on_path(dynamics, plan, sf, x_offset=2e-3)
+    gains = TrackingGains(kp=1e3, kv=60.0, ki=0.0)  # eq (20) inside the torque box here
+    coulomb = np.array([0.3, 0.1])
+    torques = {}
+    for c in (np.zeros(2), coulomb):
+        controller = PathTrackingController(dynamics, plan.profile, gains,
+                                            correction=CorrectionSettings())
+        controller.reset(PlantState(0.0, plan.joint_path.q[0], np.zeros(2)))
+        controller._s_hint = sf
+        estimator = controller._estimator
+        phi = estimator.estimate.copy()
+        phi[estimator.n_inertial: estimator.n_inertial + 2] = c
+        estimator._write(phi)
+        out = controller.compute(PlantState(1.0, q, v))
+        assert out.status is ControlStatus.OK  # 2 mm off: not arrived; inside the box
+        torques[c[0]] = out.tau
+    ps = dynamics.state(q, v, sf)
+    error = np.asarray(dynamics.coords.x_desired) - ps.p[:-1]
+    assert error[0] == pytest.approx(-2e-3, rel=1e-6)
+    d = ps.H[:, :-1].dot(1e3 / 60.0 * error)
+    eps = CorrectionSettings().coulomb_smoothing
+    assert np.all(np.abs(d) > eps)  # both joints take part in closing the error
+    np.testing.assert_allclose(torques[0.3] - torques[0.0], coulomb * np.tanh(d / eps),
+                               rtol=1e-9, atol=1e-12)
 
 
 # ------------------------------------------------------------------ stall guard
