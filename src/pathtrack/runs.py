@@ -204,13 +204,17 @@ class RunResult:
     summary: RunSummary
 
     def to_dict(self) -> dict[str, object]:
-        """Return ``case``, ``controller``, ``gains``, the plant, the initial state,
-        ``dt``, ``seed`` and the summary fields (JSON-ready)."""
+        """Return ``case``, ``controller``, ``gains``, the plant (with the substeps the
+        run took), the initial state, ``dt``, ``seed`` and the summary fields (JSON-ready)."""
+        plant = _plain(self.spec.plant)
+        taken = self.rollout.metadata.get("substeps")
+        if plant["substeps"] is None and taken is not None:  # type: ignore[index]
+            plant["substeps"] = int(taken)  # type: ignore[index]
         return {
             "case": self.spec.case,
             "controller": self.spec.controller.value,
             "gains": self.spec.gains.as_dict(),
-            "plant": _plain(self.spec.plant),
+            "plant": plant,
             "initial": _plain(self.spec.initial),
             "dt": self.spec.dt,
             "seed": self.spec.seed,

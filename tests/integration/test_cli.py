@@ -101,6 +101,7 @@ def test_demo_runs_the_model_error_case(tmp_path, capsys):
     plant = data["runs"][0]["plant"]  # what the arm really was: masses x 1.2, 0.1 kg
     assert plant["mass_scale"] == 1.2 and plant["payload"] == 0.1
     assert plant["disturbances"]["friction"]["coulomb"] == [0.2, 0.1]
+    assert plant["substeps"] == 4  # automatic: the count the run took
     assert data["runs"][0]["dt"] == 1e-3 and data["runs"][0]["initial"]["sd"] == 0.0
     by_key = {(r["controller"], r["gains"]["kp"]): r for r in data["runs"]}
     for kp in (10000.0, 40000.0):
