@@ -485,8 +485,8 @@ def test_projection_keeps_inactive_bodies_at_the_start():
 
 
 def test_projection_from_an_interior_start_far_from_the_minimiser():
-    """An interior start takes the warm-start branch (one barrier weight, ten damped
-    Newton steps): far from the minimiser it stops long before reaching it."""
+    """An interior start far from the minimiser: the whole barrier schedule still reaches
+    it (a shortened one from a warm start was measured to stop far short, DEVELOPING)."""
     target, info, start = _projection_problem(0, 1, interior_start=True)
     got = _closest_consistent(target, info, start, [0])
     _, best = _reference_projection(target, info, start)
