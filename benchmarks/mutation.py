@@ -12,7 +12,8 @@ docs/DEVELOPING.md. Not part of .ci/run (far too slow for it).
 
 The run happens in a copy of the repository (mutmut writes ``mutants/`` beside the
 sources), so the working tree is left alone. The report gives the counts, the score
-(killed / (total - no tests)) and every survivor.
+((killed + timed out) / total: a mutant without tests counts as a survivor, so pick a
+test selection that covers the modules) and every survivor.
 """
 
 from __future__ import annotations
@@ -34,8 +35,10 @@ CORE = ["src/pathtrack/dynamics", "src/pathtrack/control", "src/pathtrack/planni
 
 
 def _copy(folder: Path) -> None:
-    files = subprocess.run(["git", "ls-files"], cwd=ROOT, check=True, capture_output=True,
-                           text=True).stdout.split()
+    """Copy the working tree's files: tracked ones and new ones git does not ignore (a test
+    written for a survivor counts before it is committed)."""
+    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+                           cwd=ROOT, check=True, capture_output=True, text=True).stdout.split()
     for name in files:
         target = folder / name
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -82,8 +85,10 @@ def main(argv: list[str] | None = None) -> int:
         diffs = {name: subprocess.run([mutmut, "show", name], cwd=work, check=False,
                                       capture_output=True, text=True).stdout
                  for name in survivors} if args.show else {}
-    tested = stats["total"] - stats["no_tests"] - stats["skipped"]
-    score = stats["killed"] / tested if tested else float("nan")
+    # a mutant no selected test runs is a bug nothing would catch: it counts as a survivor;
+    # one that makes the tests hang (a timeout) was caught
+    run = stats["total"] - stats["skipped"]
+    score = (stats["killed"] + stats["timeout"]) / run if run else float("nan")
     report = {"modules": args.modules, "tests": args.tests, "elapsed_s": round(elapsed, 1),
               **{k: stats[k] for k in ("total", "killed", "survived", "timeout",
                                        "suspicious", "no_tests", "skipped")},
