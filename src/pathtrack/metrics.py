@@ -262,16 +262,22 @@ def summarize(
         final_path_error_mm=float(position[-1] * 1e3),
         arrival_joint_speed=float(np.max(np.abs(rollout.v[-1]))),
         final_progress=float(rollout.progress[-1]),
-        end_reason=end_reason(rollout, position),
+        end_reason=end_reason(rollout, position, orientation),
     )
 
 
-def end_reason(rollout: Rollout, position: FloatArray | None = None) -> str:
+def end_reason(
+    rollout: Rollout, position: FloatArray | None = None,
+    orientation: FloatArray | None = None,
+) -> str:
     """Return why the run ended (see :attr:`RunSummary.end_reason`).
 
     Args:
         rollout: The run; a stopped run carries ``metadata["end_reason"]``.
         position: Its position path errors in [m], shape ``(K,)``, for the message.
+        orientation: Its orientation path errors in [rad], shape ``(K,)``, for the
+            message of a run that ran out of time (an arm held by friction off its
+            orientation is on the path in position).
     """
     if rollout.finished:
         # the controller's word, checked against the proposed controller's arrival rule
@@ -287,9 +293,14 @@ def end_reason(rollout: Rollout, position: FloatArray | None = None) -> str:
     stored = rollout.metadata.get("end_reason")
     if stored:
         return stored
-    lam = float(rollout.progress[-1]) if len(rollout) else math.nan
-    speed = float(np.max(np.abs(rollout.v[-1]))) if len(rollout) else math.nan
+    if not len(rollout):
+        return "time limit: no samples"
+    lam = float(rollout.progress[-1])
+    speed = float(np.max(np.abs(rollout.v[-1])))
     error = "" if position is None else f", {position[-1] * 1e3:.3g} mm off the path"
+    if orientation is not None:
+        turn = f"{math.degrees(orientation[-1]):.3g} deg"
+        error = f", {turn} off" if position is None else error.replace(" mm ", f" mm and {turn} ")
     return (f"time limit: stopped at t = {rollout.t[-1]:.4g} s with lambda = {lam:.6g}, "
             f"joint speed {speed:.3g} rad/s{error}")
 
