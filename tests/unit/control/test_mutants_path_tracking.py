@@ -11,6 +11,7 @@ import pytest
 
 from pathtrack.control._lookup import ProfileLookup
 from pathtrack.control.base import ControlStatus, PlantState
+from pathtrack.control.gains import TrackingGains
 from pathtrack.control.null_space import PostureTask
 from pathtrack.control.path_tracking import (
     PathTrackingController,
@@ -56,20 +57,25 @@ def _response(dynamics, state, tau):
     return ps, qdd, ps.J @ qdd + ps.Jdot_v
 
 
+def _first_steps(dynamics, plan, *, seed):
+    """``(state, output)`` of a fresh controller's first step at three perturbed nodes."""
+    controller = PathTrackingController(dynamics, plan.profile, joint_path=plan.joint_path,
+                                        dt=DT)
+    rng = np.random.default_rng(seed)
+    for k in (10, 25, 40):
+        state = _perturbed(dynamics.robot, plan, k, rng)
+        controller.reset(state)
+        yield state, controller.compute(state)
+
+
 def test_within_wide_limits_every_priority_gets_what_it_asks_for(redundant):
     """Normal error: xdd_c of eq (20); speed: eq (23) under the look-ahead cap; null
     space: the posture task's acceleration, its part ``Z Z^T M`` (``Z`` M-orthonormal)."""
     _, wide, plan = redundant
-    robot = wide.robot
-    controller = PathTrackingController(wide, plan.profile, joint_path=plan.joint_path, dt=DT)
-    gains = controller.gains
-    posture = PostureTask(robot, plan.joint_path)
+    gains = TrackingGains()
+    posture = PostureTask(wide.robot, plan.joint_path)
     lookup, s_brake = ProfileLookup(plan.profile), final_braking_start(plan.profile)
-    rng = np.random.default_rng(0)
-    for k in (10, 25, 40):
-        state = _perturbed(robot, plan, k, rng)
-        controller.reset(state)
-        out = controller.compute(state)
+    for state, out in _first_steps(wide, plan, seed=0):
         assert out.status is ControlStatus.OK
         ps, qdd, pdd = _response(wide, state, out.tau)
         np.testing.assert_allclose(
@@ -97,14 +103,8 @@ def test_on_the_real_limits_the_torque_stays_in_the_box_and_xdd_c_is_realised(re
     and the sdd it reports, and keeps every torque within its limit."""
     dynamics, _, plan = redundant
     robot = dynamics.robot
-    controller = PathTrackingController(dynamics, plan.profile, joint_path=plan.joint_path,
-                                        dt=DT)
-    gains = controller.gains
-    rng = np.random.default_rng(1)
-    for k in (10, 25, 40):
-        state = _perturbed(robot, plan, k, rng)
-        controller.reset(state)
-        out = controller.compute(state)
+    gains = TrackingGains()
+    for state, out in _first_steps(dynamics, plan, seed=1):
         assert out.status is ControlStatus.SATURATED
         assert np.all(out.tau <= robot.tau_max) and np.all(out.tau >= robot.tau_min)
         ratio = np.max(np.maximum(out.tau / robot.tau_max, out.tau / robot.tau_min))
@@ -272,7 +272,6 @@ def test_coupled_gains_with_an_integral_act_as_matrices(planar3):
     """Coupled, not symmetric Kp, Kv, Ki (two normal components): after one period
     within the integral band, x accelerates by Kp e - Kv xd + Ki (e_1 dt)."""
     from pathtrack.control.estimation import CorrectionSettings
-    from pathtrack.control.gains import TrackingGains
 
     dynamics, plan = planar3
     robot = dynamics.robot
