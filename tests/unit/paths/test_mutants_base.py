@@ -53,6 +53,33 @@ def test_the_default_float_kernels_go_through_the_public_methods():
     assert coords.hints == [0.25, 0.2]
 
 
+
+class Cubic(Sheared):
+    """``y = [x + s^3 / 3, s]``: ``J1 = [[1, s^2], [0, 1]]``, drift ``[2 s sd^2, 0]``,
+    which depends on ``p`` (the default kernel must pass it on)."""
+
+    def to_operational(self, p):
+        x, s = self.check_p(p)
+        return np.array([x + s**3 / 3.0, s])
+
+    def to_path(self, y, s_hint=None):
+        y0, y1 = self.check_point(y)
+        return np.array([y0 - y1**3 / 3.0, y1])
+
+    def jacobian(self, p):
+        _, s = self.check_p(p)
+        return np.array([[1.0, s * s], [0.0, 1.0]])
+
+    def drift(self, p, pd):
+        return np.array([2.0 * p[1] * pd[1] ** 2, 0.0])
+
+
+def test_the_default_drift_kernel_passes_p_on():
+    """The drift at s = 0.3 with sd = 0.5: 2 * 0.3 * 0.25 = 0.15 (at p = 0 it would be 0)."""
+    coords = Cubic()
+    assert coords._drift_floats([0.1, 0.3], [0.7, 0.5]) == pytest.approx([0.15, 0.0],
+                                                                          abs=1e-15)
+
 def test_frame_is_to_path_and_the_jacobian_there():
     coords = Sheared()
     p, J = coords.frame(np.array([0.5, 0.3]), s_hint=0.35)
