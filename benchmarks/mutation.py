@@ -19,6 +19,7 @@ test selection that covers the modules) and every survivor.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import shutil
 import subprocess
@@ -52,15 +53,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tests", nargs="+", default=["tests/unit"],
                         help="the tests that run against each mutant")
     parser.add_argument("--max-children", type=int, default=2, help="parallel mutants")
+    parser.add_argument("--timeout-multiplier", type=float, default=15.0,
+                        help="a mutant times out after about 2 x this x its tests' own time "
+                             "(mutmut's default 15; 3 is enough where mutants make the tests loop)")
     parser.add_argument("--json", default=None, help="write the report here")
+    parser.add_argument("--keep", default=None, metavar="FOLDER",
+                        help="run in this (new) folder and keep it, for `mutmut show` and "
+                             "`mutmut apply` on the survivors afterwards")
     parser.add_argument("--show", action="store_true",
                         help="add each survivor's diff to the report (mutmut show)")
     args = parser.parse_args(argv)
     mutmut = shutil.which("mutmut") or str(Path(sys.executable).parent / "mutmut")
     if not Path(mutmut).exists():
         raise SystemExit('mutmut is not installed: pip install -e ".[mutation]"')
-    with tempfile.TemporaryDirectory(prefix="pathtrack-mutation-") as folder:
+    if args.keep and Path(args.keep).exists():
+        raise SystemExit(f"--keep {args.keep}: the folder exists; give a new one")
+    with (contextlib.nullcontext(args.keep) if args.keep
+          else tempfile.TemporaryDirectory(prefix="pathtrack-mutation-")) as folder:
         work = Path(folder)
+        work.mkdir(parents=True, exist_ok=True)
         _copy(work)
         # the whole package beside the mutated files (else a partly copied subpackage,
         # such as pathtrack.sim without its __init__, shadows the real one)
@@ -68,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"source_paths = {json.dumps(args.modules)}\n"
                   'also_copy = ["src/pathtrack"]\n'
                   f"pytest_add_cli_args_test_selection = {json.dumps(args.tests)}\n"
-                  'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n')
+                  'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n'
+                  f"timeout_multiplier = {args.timeout_multiplier}\n")
         with open(work / "pyproject.toml", "a") as stream:
             stream.write(config)
         start = time.perf_counter()
