@@ -307,7 +307,9 @@ class ModelEstimator:
         self._R += A.T.dot(A)
         self._z += A.T.dot(yw)
         self._yy += float(yw.dot(yw))
-        self._rows_seen += yw.size
+        # the rows count as their squares weigh: nv rows a period, lambda^age each
+        self._rows_seen += (yw.size if self._lambda == 1.0
+                            else nv * float(np.sum(self._lambda ** np.arange(count))))
         queue.clear()
 
     def update(self) -> float:

@@ -376,6 +376,8 @@ class Projector:
     ) -> FloatArray:
         """``argmin 1/2 z^T P z + q^T z  s.t.  G z <= h`` through daqp directly or qpsolvers."""
         if self._daqp is None:
+            # as floats: quadprog, for one, rejects integer arrays
+            P, q, G, h = (np.asarray(a, dtype=float) for a in (P, q, G, h))
             if self._sparse:
                 P, G = self._csc(P), self._csc(G)
             return self._run(self._problem(P=P, q=q, G=G, h=h), what)

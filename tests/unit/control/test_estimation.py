@@ -527,3 +527,28 @@ def test_projection_in_the_metric_of_real_data(arms):
     assert _cost(got, target, info) <= witness
     np.testing.assert_allclose(again[::10], got[::10], rtol=1e-3)
     np.testing.assert_allclose(got[::10], masses, rtol=0.05)
+
+
+def test_the_residual_rms_with_forgetting_does_not_depend_on_how_periods_are_folded():
+    """The squares of the residuals are discounted by age, and so is the count of rows
+    they are divided by: folding 1, 5 or 40 periods at a time gives the same RMS (it was
+    2 % low at 5 and 17 % at 40 with forgetting 0.98, when every new row counted 1)."""
+    robot = load_robot("planar2")
+    model, data = robot.model, robot.model.createData()
+    limit = np.maximum(abs(robot.tau_min), abs(robot.tau_max))
+    disturbance = 0.3 * limit[0]
+    rng = np.random.default_rng(12)
+    periods = []
+    for _ in range(40):
+        q, v, a = rng.uniform(-2, 2, 2), rng.uniform(-3, 3, 2), rng.uniform(-10, 10, 2)
+        tau = pin.rnea(model, data, q, v, a) + [disturbance, 0.0]
+        periods.append((q - 5e-4 * v, v - 5e-4 * a, tau, q + 5e-4 * v, v + 5e-4 * a, 1e-3))
+    rms = []
+    for every in (1, 5, 40):
+        estimator = ModelEstimator(robot, CorrectionSettings(friction=False, forgetting=0.98))
+        for k, period in enumerate(periods):
+            estimator.observe(*period)
+            if k % every == every - 1:
+                estimator._fold()
+        rms.append(estimator.residual_std())
+    np.testing.assert_allclose(rms[1:], rms[0], rtol=1e-9)
