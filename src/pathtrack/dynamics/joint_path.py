@@ -192,8 +192,11 @@ def _newton(
         if damped:
             step = J2.T.dot(np.linalg.solve(J2.dot(J2.T) + lam2 * np.eye(J2.shape[0]), error))
         else:
-            step = solve(J2, error)  # non-finite if J2 is singular
-            if not math.isfinite(sum(step.tolist())):
+            # non-finite if J2 is singular; a redundant arm without null rows (J2 wide)
+            # takes the least-squares step, the smallest that closes the error
+            square = J2.shape[0] == J2.shape[1]
+            step = solve(J2, error) if square else None
+            if step is None or not math.isfinite(sum(step.tolist())):
                 step = np.linalg.lstsq(J2, error, rcond=None)[0]
         norm = math.sqrt(step.dot(step))
         if norm > settings.max_step:
@@ -688,8 +691,8 @@ def check_position_limits(
 ) -> None:
     """Check configurations along the path against the joints' position limits.
 
-    Only joints with one coordinate per dof (revolute, prismatic) and finite
-    limits are checked; continuous joints (``cos``/``sin`` coordinates) and
+    Only joints with one coordinate per dof (revolute, prismatic) are checked, each
+    finite limit on its own; continuous joints (``cos``/``sin`` coordinates) and
     infinite limits are skipped. The first violation along ``s`` is reported.
 
     Args:
@@ -716,7 +719,8 @@ def check_position_limits(
             rows = slice(joint.idx_q, joint.idx_q + joint.nq)
             checked[rows] = True
             dof[rows] = np.arange(joint.idx_v, joint.idx_v + joint.nv)
-    checked &= np.isfinite(lower) & np.isfinite(upper)
+    # an infinite limit bounds nothing (no q is beyond it); a finite one is checked even
+    # when the joint's other side is unlimited
     below = (Q < lower - POSITION_LIMIT_TOL) & checked  # (K, nq)
     above = (Q > upper + POSITION_LIMIT_TOL) & checked
     outside = below | above

@@ -170,3 +170,29 @@ def test_lower_limits_are_checked_and_continuous_or_unlimited_joints_skipped(tmp
     check_position_limits(unlimited, [[100.0, 1.9]], [0.0])  # joint1 has no limits
     with pytest.raises(KinematicsError, match=r"'joint2' past its lower position limit -2"):
         check_position_limits(unlimited, [[100.0, -2.1]], [0.0])
+
+
+def test_a_finite_limit_is_checked_when_the_joints_other_side_is_unlimited():
+    """Each finite limit bounds on its own: joint2 limited above only (a model built in
+    code can have that) is still held to its upper limit."""
+    planar2 = load_robot("planar2")
+    model = pin.Model(planar2.model)
+    model.lowerPositionLimit = np.array([-np.inf, -np.inf])
+    model.upperPositionLimit = np.array([np.inf, 2.0])
+    one_sided = RobotModel(model, name="planar2", urdf_path=planar2.urdf_path, tool_frame="tool")
+    check_position_limits(one_sided, [[100.0, -50.0], [0.0, 2.0]], [0.0, 0.1])
+    with pytest.raises(KinematicsError, match=r"'joint2' past its upper position limit 2: "
+                                              r"q = 3 at s = 0\.1"):
+        check_position_limits(one_sided, [[0.0, 1.0], [0.0, 3.0]], [0.0, 0.1])
+
+
+def test_a_redundant_arm_without_null_rows_takes_the_least_squares_step():
+    """Undamped Newton on planar3 (nv = 3, m = 2) without null rows: J2 is wide, so each
+    step is the least-squares one, and the solve reaches the path."""
+    dynamics = PathDynamics(load_robot("planar3"), PolarCircle([0.4, 0.0], 0.1))
+    q = solve_ik(dynamics, 0.5, np.array([-0.6, 1.2, -0.6]), damped=True)
+    q_again = solve_ik(dynamics, 0.5, q + 0.05)
+    ps = dynamics.state(q_again, np.zeros(3), 0.5)
+    assert np.abs(ps.x - dynamics.coords.x_desired).max() < 1e-9
+    assert ps.s == pytest.approx(0.5, abs=1e-9)
+    assert np.abs(q_again - q).max() > 1e-3  # another point of the self-motion manifold
