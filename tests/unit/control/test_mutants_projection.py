@@ -387,6 +387,7 @@ def test_an_iterative_solvers_projection_is_pulled_inside_the_set():
         assert float(np.max(reachable.G @ xdd - reachable.h)) <= 1e-14
 
 
+@pytest.mark.filterwarnings("ignore:OSQP exited with status")
 @pytest.mark.parametrize("solver", ["daqp", *_OTHERS])
 def test_an_empty_set_is_a_solver_error_naming_the_projection_with_its_problem(solver):
     empty = ReachableSet(G=np.array([[1.0], [-1.0]]), h=np.array([-1.0, -1.0]))
