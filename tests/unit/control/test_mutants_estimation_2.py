@@ -22,16 +22,9 @@ from pathtrack.control.estimation import (
 )
 from pathtrack.robot import RobotModel, load_robot, with_scaled_masses
 from pathtrack.robot.variants import _body_sizes
+from tests.unit.control.test_estimation import _params_of_pseudo, _projection_problem
 
 _B = _BASIS.reshape(10, 16)
-
-
-def _params_of_pseudo(P):
-    """Pinocchio's dynamic parameters of a 4x4 pseudo-inertia (``I = tr(Sigma) 1 - Sigma``)."""
-    S = P[:3, :3]
-    inertia = np.trace(S) * np.eye(3) - S
-    return np.array([P[3, 3], P[0, 3], P[1, 3], P[2, 3], inertia[0, 0], inertia[0, 1],
-                     inertia[1, 1], inertia[0, 2], inertia[1, 2], inertia[2, 2]])
 
 
 def _toy_arm(masses, *, tool_body=-1):
@@ -393,21 +386,6 @@ def test_the_projection_in_the_frobenius_metric_is_the_eigenvalue_clip(seed, bod
         assert np.linalg.eigvalsh(P)[0] / np.trace(P) == pytest.approx(1e-12, rel=1e-2, abs=0.0)
 
 
-def _random_problem(seed, bodies):
-    """A random positive definite metric, a start on the boundary of the set and a target
-    made inconsistent by a rank-one dent in every body's pseudo-inertia."""
-    rng = np.random.default_rng(seed)
-    start, target = [], []
-    for _ in range(bodies):
-        L = rng.normal(size=(4, 3))
-        P = L @ L.T
-        start.append(_params_of_pseudo(P))
-        dent = rng.normal(size=4)
-        target.append(_params_of_pseudo(P - 2.0 * np.outer(dent, dent)))
-    A = rng.normal(size=(10 * bodies, 10 * bodies))
-    return np.concatenate(target), A @ A.T + 0.5 * np.eye(10 * bodies), np.concatenate(start)
-
-
 def _optimality_residual(theta, target, info):
     """Relative residual of the KKT conditions of the projection: the gradient
     ``info (theta - target)`` must be ``sum_j B_j vec(Z_j)`` with ``Z_j`` supported on the
@@ -435,7 +413,7 @@ def test_the_projection_meets_the_optimality_conditions_in_a_random_metric(seed,
     spanned by the active constraints (the null spaces of the singular pseudo-inertias)."""
     # mutants: the backtracking's factor (fixed 0.5, growing), the barrier's weight in the
     # objective's value, the ridge's sign
-    target, info, start = _random_problem(seed, bodies)
+    target, info, start = _projection_problem(seed, bodies, interior_start=False)
     got = _closest_consistent(target, info, start, list(range(bodies)))
     # measured 2e-11 to 4e-9 (the mutants: 3e-8 to 0.8)
     assert _optimality_residual(got, target, info) <= 1e-8
@@ -444,7 +422,7 @@ def test_the_projection_meets_the_optimality_conditions_in_a_random_metric(seed,
 def _ill_conditioned_problem(seed, bodies):
     """``_random_problem`` in a metric with eigenvalues from 1e-12 to 1 (as the prior alone
     holds some directions of real data)."""
-    target, _, start = _random_problem(seed, bodies)
+    target, _, start = _projection_problem(seed, bodies, interior_start=False)
     n = 10 * bodies
     V, _ = np.linalg.qr(np.random.default_rng(100 + seed).normal(size=(n, n)))
     return target, (V * np.logspace(-12, 0, n)) @ V.T, start
@@ -537,7 +515,7 @@ def test_a_start_a_hair_inside_the_set_is_thickened_first():
     trace before the barrier schedule, which then reaches the minimiser (started from the
     hair-thin point instead, it ended 130 times farther from optimal)."""
     # mutants: the interior test against 1e-9 / trace, a thickening by 1.001 of the trace
-    target, info, start = _random_problem(4, 1)
+    target, info, start = _projection_problem(4, 1, interior_start=False)
     P = _pseudo_inertia(start)
     factor = 100.0 / np.trace(P)
     P = factor * P

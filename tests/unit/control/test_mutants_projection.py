@@ -187,15 +187,19 @@ def test_reachable_set_of_joints_that_all_vanish_is_the_box_of_their_torques():
     assert not reachable.contains(np.array([0.0, 2.01]))
 
 
+def _rows(n, seed, diagonal=2.0):
+    """A well-conditioned M~ = M H split into (M~x, m~s), and a box around the origin."""
+    rng = np.random.default_rng(seed)
+    M_tilde = rng.normal(size=(n, n)) + diagonal * np.eye(n)
+    lower, upper = -rng.uniform(0.5, 3.0, n), rng.uniform(0.5, 3.0, n)
+    return M_tilde[:, :-1], M_tilde[:, -1], lower, upper, rng
+
+
 @pytest.mark.parametrize("scale", [1e-13, 1e6])
 def test_reachable_set_does_not_depend_on_the_scale_of_sdd(scale):
     """U~' is a set of xdd: m~s scaled by c only rescales sdd. Thresholds on |m~s| are
     relative, so the rows are the same."""
-    rng = np.random.default_rng(8)
-    n = 5
-    M_tilde = rng.normal(size=(n, n)) + 2.0 * np.eye(n)
-    lower, upper = -rng.uniform(0.5, 3.0, n), rng.uniform(0.5, 3.0, n)
-    M_x, m_s = M_tilde[:, :-1], M_tilde[:, -1]
+    M_x, m_s, lower, upper, _ = _rows(5, 8)
     base = reachable_set(M_x, m_s, lower, upper)
     scaled = reachable_set(M_x, scale * m_s, lower, upper)
     np.testing.assert_allclose(scaled.G, base.G, atol=1e-12)
@@ -205,12 +209,10 @@ def test_reachable_set_does_not_depend_on_the_scale_of_sdd(scale):
 @pytest.mark.parametrize("scale", [1e-8, 1e-14])
 def test_reachable_set_rows_are_kept_at_any_scale_of_the_torques(scale):
     """M~x scaled by c scales U~' by 1 / c: every row is kept (none counts as parallel)."""
-    rng = np.random.default_rng(9)
     n = 4
-    M_tilde = rng.normal(size=(n, n)) + 2.0 * np.eye(n)
-    lower, upper = -rng.uniform(0.5, 3.0, n), rng.uniform(0.5, 3.0, n)
-    base = reachable_set(M_tilde[:, :-1], M_tilde[:, -1], lower, upper)
-    scaled = reachable_set(scale * M_tilde[:, :-1], M_tilde[:, -1], lower, upper)
+    M_x, m_s, lower, upper, _ = _rows(n, 9)
+    base = reachable_set(M_x, m_s, lower, upper)
+    scaled = reachable_set(scale * M_x, m_s, lower, upper)
     assert scaled.G.shape == base.G.shape == (n * (n - 1), n - 1)
     np.testing.assert_allclose(scaled.G, base.G, atol=1e-12)
     np.testing.assert_allclose(scaled.h * scale, base.h, rtol=1e-9)
@@ -218,11 +220,8 @@ def test_reachable_set_rows_are_kept_at_any_scale_of_the_torques(scale):
 
 def test_reachable_set_of_thirteen_joints_agrees_with_the_sdd_interval():
     # 13 joints: past the precomputed pair tables (0..12)
-    rng = np.random.default_rng(13)
     n = 13
-    M_tilde = rng.normal(size=(n, n)) + 4.0 * np.eye(n)
-    lower, upper = -rng.uniform(0.5, 3.0, n), rng.uniform(0.5, 3.0, n)
-    M_x, m_s = M_tilde[:, :-1], M_tilde[:, -1]
+    M_x, m_s, lower, upper, rng = _rows(n, 13, diagonal=4.0)
     reachable = reachable_set(M_x, m_s, lower, upper)
     assert reachable.G.shape == (n * (n - 1), n - 1)
     for _ in range(20):
