@@ -22,7 +22,11 @@ from pathtrack.control.estimation import (
 )
 from pathtrack.robot import RobotModel, load_robot, with_scaled_masses
 from pathtrack.robot.variants import _body_sizes
-from tests.unit.control.test_estimation import _params_of_pseudo, _projection_problem
+from tests.unit.control.test_estimation import (
+    _excite,
+    _params_of_pseudo,
+    _projection_problem,
+)
 
 _B = _BASIS.reshape(10, 16)
 
@@ -452,26 +456,6 @@ def test_a_body_lifted_to_the_floor_sits_exactly_on_it():
     assert lowest[1] >= 1e-12  # measured 1.494e-12
 
 
-def _excited_periods(plant, q_start, rng, count):
-    """``count`` periods of ``plant`` under a PD on a sum of sines plus random torques,
-    clipped to the limits (as ``test_estimation._excite``)."""
-    nv, robot, dt = plant.nv, plant.robot, 1e-3
-    scale = plant.tau_max / plant.tau_max.max()
-    freq, phase = rng.uniform(0.5, 2.0, (3, nv)), rng.uniform(0.0, 2.0 * np.pi, (3, nv))
-    q, v = q_start.copy(), np.zeros(nv)
-    periods = []
-    for k in range(count):
-        ref = q_start + 0.6 * np.mean(np.sin(2 * np.pi * freq * k * dt + phase), axis=0)
-        tau = (robot.inverse_dynamics(q, np.zeros(nv), np.zeros(nv))
-               + (50.0 * robot.difference(q, ref) - 5.0 * v) * scale
-               + rng.normal(0.0, 0.1, nv) * plant.tau_max)
-        tau = np.clip(tau, plant.tau_min, plant.tau_max)
-        q1, v1 = plant.advance(q, v, tau, dt)
-        periods.append((q, v, tau, q1, v1))
-        q, v = q1, v1
-    return periods
-
-
 def test_the_projection_meets_the_optimality_conditions_in_the_metric_of_real_data():
     """50 periods of ur5 carrying 2 kg it does not know of: the metric of the data plus
     the prior (some directions only the prior holds). The barrier's final weight must be
@@ -483,8 +467,8 @@ def test_the_projection_meets_the_optimality_conditions_in_the_metric_of_real_da
 
     robot = load_robot("ur5")
     truth = with_payload(robot, 2.0, [0.02, 0.0, 0.03])
-    periods = _excited_periods(Plant(truth), np.array([0.0, -1.2, 1.6, -1.9, -1.57, 0.0]),
-                               np.random.default_rng(0), 50)
+    periods = _excite(Plant(truth), np.array([0.0, -1.2, 1.6, -1.9, -1.57, 0.0]),
+                      np.random.default_rng(0), duration=0.05)
     settings = CorrectionSettings(friction=False)
     estimator = ModelEstimator(robot, settings)
     model, data = robot.model, robot.model.createData()

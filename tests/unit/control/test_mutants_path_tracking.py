@@ -117,11 +117,10 @@ def test_on_the_real_limits_the_torque_stays_in_the_box_and_xdd_c_is_realised(re
 
 
 # ------------------------------------------------------------ the boundary refresh
-def _refreshing(paper_coarse, viscous):
-    """A controller on the paper's plan whose estimate says: 1.3 times heavier, Coulomb
-    (and ``viscous``) friction the model lacks, a residual RMS of 2 % of the limits (so the
-    reserve is the noise's, 4 %, not the fixed 1 %); and the torque rows' calls counted."""
-    dynamics, plan = paper_coarse
+def _refresher(dynamics, plan, viscous=(0.1, 0.05)):
+    """A controller on ``plan`` whose estimate says: 1.3 times heavier, Coulomb friction
+    (0.3, 0.2) N m and ``viscous`` the model lacks, a residual RMS of 2 % of the limits
+    (so the reserve is the noise's, 4 %, not the fixed 1 %), solved once on 10 samples."""
     controller = PathTrackingController(dynamics, plan.profile, joint_path=plan.joint_path,
                                         dt=DT)
     controller.reset(PlantState(0.0, plan.joint_path.q[0], np.zeros(2)))
@@ -134,6 +133,13 @@ def _refreshing(paper_coarse, viscous):
     estimator._write(phi)
     estimator.updates, estimator._samples = 1, 10
     estimator.residual_std = lambda: 0.02
+    return controller
+
+
+def _refreshing(paper_coarse, viscous):
+    """:func:`_refresher` on the paper's plan, its torque rows' calls counted."""
+    dynamics, plan = paper_coarse
+    controller = _refresher(dynamics, plan, viscous)
     calls = []
     coefficients = controller._rows.coefficients
     controller._rows.coefficients = lambda *a, **k: calls.append(k["start"]) or \

@@ -29,6 +29,7 @@ from pathtrack.control.path_tracking import (
 from pathtrack.dynamics import PathDynamics, solve_ik
 from pathtrack.exceptions import KinematicsError, ModelError, ShapeError, SimulationDiverged
 from tests._experiments import planned
+from tests.unit.control.test_mutants_path_tracking import _refresher
 
 DT = 1e-3
 OFF = CorrectionSettings(enabled=False)
@@ -508,25 +509,6 @@ def test_the_speed_gives_the_posture_back_its_share_of_the_interval():
 
 
 # ------------------------------------------------------------ the boundary refresh
-def _refresher(dynamics, plan, viscous=(0.1, 0.05)):
-    """A controller whose estimate says: 1.3 times heavier, Coulomb friction (0.3, 0.2)
-    N m and ``viscous`` the model lacks, a residual RMS of 2 % of the limits, solved once
-    on 10 samples; its torque rows' coefficients calls recorded."""
-    controller = PathTrackingController(dynamics, plan.profile, joint_path=plan.joint_path,
-                                        dt=DT)
-    controller.reset(PlantState(0.0, plan.joint_path.q[0], np.zeros(2)))
-    estimator = controller._estimator
-    phi = estimator.nominal.copy()
-    n = estimator.n_inertial
-    phi[:n] *= 1.3
-    phi[n:] = [0.3, 0.2, *viscous]
-    estimator.estimate = phi
-    estimator._write(phi)
-    estimator.updates, estimator._samples = 1, 10
-    estimator.residual_std = lambda: 0.02
-    return controller
-
-
 def _expected(controller, plan, start, *, margin=True):
     """The boundary from node ``start`` rebuilt from the planner's parts: the estimate's
     rows, friction linearised about the lookup's current boundary, the interior margin
