@@ -86,6 +86,18 @@ def test_stall_recovery_asks_a_quarter_of_the_controllable_maximum(seed, node):
     assert np.all(profile.x[:-1] + profile.x[1:] > 0)
 
 
+@pytest.mark.parametrize("seed", [8402, 14734])
+def test_stall_recovery_lifts_the_segment_start_when_the_next_node_cannot_move(seed):
+    """The greedy pass stalls where the controllable maximum of the segment's far node is
+    0 (8402: sd_end = 0) or is the last node (14734): the retry lifts the segment's first
+    node, never the far one, and finds a motion that moves on every segment."""
+    s, ineq, x_max, sd_start, sd_end = coarse_random_problem(seed)
+    profile = solve_topp(s, ineq, x_max=x_max, sd_start=sd_start, sd_end=sd_end)
+    assert profile.metadata["stop_avoided"] is True
+    assert np.all(profile.x[:-1] + profile.x[1:] > 0)
+    assert np.isfinite(profile.duration)
+
+
 def test_stall_that_no_lower_bound_removes_is_an_error():
     """Seed 19461: the greedy pass stops on segment 14 and no x >= 4^-k x_ctrl at node 14
     (k = 1..12) is feasible: the stop is forced."""
@@ -94,6 +106,9 @@ def test_stall_that_no_lower_bound_removes_is_an_error():
         solve_topp(s, ineq, x_max=x_max, sd_start=sd_start, sd_end=sd_end)
     assert info.value.s_index == 14
     assert f"[{s[14]:.6g}, {s[15]:.6g}]" in str(info.value)
+    reason = ("(infinite time: with constant sdd on a segment, sd = 0 at both ends means no "
+              "motion; a grid of one segment cannot go from rest to rest). Limiting: ")
+    assert reason in str(info.value)
 
 
 def test_pinned_segment_error_names_the_segment_and_the_reason():
