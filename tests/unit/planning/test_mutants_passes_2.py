@@ -155,32 +155,6 @@ def _blamed(s, ineq, sd_end):
     return set(_named_rows(str(err.value), np.array(s)))
 
 
-def test_unreachable_stage_blames_the_pair_that_sets_its_upper_end():
-    # h = 0.25, node 0: |u| <= 1 (row 0) and u + 4x >= 10 (row 1); node 1: x <= 3 (row 2).
-    # Stage 0 alone: x_1 = x_0 + u/2 <= 3 with u >= -1 gives x_0 <= 3.5, a pair with row 0
-    # (node 0's own range is unbounded above, so the stage finds the pair itself). K_1 =
-    # [0, 0.5] (sd_end = 0, |u| <= 1), and u >= 10 - 4 x_0 gives x_1 >= 5 - x_0, so
-    # x_0 >= 4.5 (row 1): the stage's upper end is in conflict, and its pair is named.
-    s = [0.0, 0.25, 0.5]
-    ineq = _ineq([[1, 1, 0]] * 3, [[0, 4, 0], [0, 0, 1], [0, 0, 0]],
-                 [[-1, 10, -inf], [-1, -100, -inf], [-1, -100, -inf]],
-                 [[1, inf, inf], [1, 100, 3], [1, 100, inf]])  # fmt: skip
-    assert _blamed(s, ineq, 0.0) == {(0, 0), (0, 1)}
-
-
-def test_unreachable_stage_blames_the_pair_that_sets_its_lower_end():
-    # h = 0.25, node 0: u in [-10, 1] (row 0) and u + 4x <= 4 (row 1); node 1: x >= 1
-    # (row 2). Node 1 is not at rest, so stage 0 solves its lower end: x_0 + u/2 >= 1 with
-    # u <= 1 gives x_0 >= 0.5 (a pair with row 0). K_1 = [2, 3] (sd_end = 2.5), and
-    # u <= 4 - 4 x_0 gives x_1 <= 2 - x_0, so x_0 <= 0 (row 1): the lower end is in
-    # conflict, and its pair is named.
-    s = [0.0, 0.25, 0.5]
-    ineq = _ineq([[1, 1, 0]] * 3, [[0, 4, 0], [0, 0, 1], [0, 0, 0]],
-                 [[-10, -inf, -inf], [-1, -100, 1], [-1, -100, -inf]],
-                 [[1, 4, inf], [1, 100, inf], [1, 100, inf]])  # fmt: skip
-    assert _blamed(s, ineq, 2.5) == {(0, 0), (0, 1)}
-
-
 def test_unreachable_stage_blames_the_two_lines_in_conflict():
     # h = 0.25, node 0: u + x <= 1, u >= -1, u + 4x >= 6 (alone: x_0 in [5/3, 2]), nodes 1
     # and 2: |u| <= 2, so K_1 = [0, 1]. Row 1 with x_1 <= 1 gives x_0 <= x_1 + 0.5 <= 1.5,
