@@ -14,6 +14,13 @@ The run happens in a copy of the repository (mutmut writes ``mutants/`` beside t
 sources), so the working tree is left alone. The report gives the counts, the score
 ((killed + timed out) / total: a mutant without tests counts as a survivor, so pick a
 test selection that covers the modules) and every survivor.
+
+With ``--equivalents docs/DEVELOPING.md`` it also gives the score that issue 15 asks for:
+the survivors that an entry of that file's "Equivalent survivors" section names (module,
+function and mutant number, e.g. ``- planning.topp:_check_end (4, 8-10) — ...``) are left
+out of the count, and the rest are listed as undocumented. Mutant numbers are those of
+the run that was documented; they stay the same while the module's source does not
+change. ``--from-json`` redoes that accounting on the report of an earlier run.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -47,6 +55,89 @@ def _copy(folder: Path) -> None:
             shutil.copy2(ROOT / name, target)
 
 
+_NUMBERS = re.compile(r"\(([^()]*\d[^()]*)\)")
+_NAME = re.compile(r"pathtrack\.(?:\w+\.)*?(\w+)\.x_?(.*)__mutmut_(\d+)$")
+
+
+def documented_equivalents(text: str) -> dict[tuple[str, str], set[int]]:
+    """{(module, function): mutant numbers} of the equivalents a DEVELOPING file lists.
+
+    An entry is a bullet of the "### Equivalent survivors" section that starts with
+    ``module:function`` (the module's package may be in front: ``planning.topp``;
+    several functions: ``a / b``; methods as ``Class.method``) and gives numbers in
+    parentheses, ``(3, 5, 9-12)``, or per function, ``(a 3, 5; b 7)``. Entries that say
+    ``Kill:`` are real survivors, not equivalents. Functions are matched by their last
+    name (``method`` of ``Class.method``).
+    """
+    start = text.find("### Equivalent survivors")
+    if start < 0:
+        return {}
+    section = text[start:]
+    end = re.search(r"^## ", section, flags=re.M)
+    section = section[: end.start()] if end else section
+    items: list[str] = []
+    for line in section.splitlines():
+        if line.startswith("- "):
+            items.append(line[2:])
+        elif items and line.startswith("  "):
+            items[-1] += " " + line.strip()
+        elif not line.strip():
+            items.append("")  # a blank line ends an entry
+    found: dict[tuple[str, str], set[int]] = {}
+    for item in items:
+        head = re.match(r"(?:\w+\.)*(\w+):\s*([\w. /]+?)\s*(?::|\(|—|$)", item)
+        if not head or "Kill:" in item:
+            continue
+        module = head.group(1)
+        funcs = [f.strip().split(".")[-1] for f in head.group(2).split("/") if f.strip()]
+        for group in _NUMBERS.findall(item):
+            for part in group.split(";"):
+                names, part = funcs, part.strip()
+                prefixed = re.match(r"([A-Za-z_][\w.]*) (.*)", part)
+                if prefixed and prefixed.group(1).split(".")[-1] in funcs:
+                    names, part = [prefixed.group(1).split(".")[-1]], prefixed.group(2)
+                numbers: set[int] = set()
+                for token in part.split(","):
+                    span = re.fullmatch(r"\s*(\d+)(?:\s*-\s*(\d+))?\s*", token)
+                    if span is None:
+                        break  # not a list of mutant numbers (a figure, a formula)
+                    lo = int(span.group(1))
+                    numbers.update(range(lo, int(span.group(2) or lo) + 1))
+                else:
+                    for name in names:
+                        found.setdefault((module, name), set()).update(numbers)
+    return found
+
+
+def split_documented(survivors: list[str], equivalents: dict[tuple[str, str], set[int]]
+                     ) -> tuple[list[str], list[str]]:
+    """(documented, undocumented) survivors, by module, function and mutant number."""
+    documented, undocumented = [], []
+    for name in survivors:
+        match = _NAME.match(name)
+        key = number = None
+        if match:
+            key = (match.group(1), match.group(2).split("ǁ")[-1])
+            number = int(match.group(3))
+        (documented if number in equivalents.get(key, ()) else undocumented).append(name)
+    return documented, undocumented
+
+
+def _account(report: dict, path: str) -> None:
+    """Add the documented-equivalents score to a report and print it."""
+    documented, undocumented = split_documented(
+        report["survivors"], documented_equivalents(Path(path).read_text()))
+    run = report["total"] - report["skipped"] - len(documented)
+    caught = report["killed"] + report["timeout"]
+    report.update(documented=documented, undocumented=undocumented,
+                  score_documented=caught / run if run else float("nan"))
+    print(f"{len(documented)} survivors are documented equivalents ({path}); without them "
+          f"{caught} of {run} caught: score {100 * report['score_documented']:.1f} %; "
+          f"{len(undocumented)} undocumented survivors, {report['no_tests']} without tests")
+    for name in undocumented:
+        print(f"  undocumented: {name}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--modules", nargs="+", default=CORE, help="files or folders to mutate")
@@ -62,7 +153,20 @@ def main(argv: list[str] | None = None) -> int:
                              "`mutmut apply` on the survivors afterwards")
     parser.add_argument("--show", action="store_true",
                         help="add each survivor's diff to the report (mutmut show)")
+    parser.add_argument("--equivalents", default=None, metavar="MARKDOWN",
+                        help="leave the survivors this file documents as equivalent out of "
+                             "the score (docs/DEVELOPING.md)")
+    parser.add_argument("--from-json", default=None, metavar="REPORT",
+                        help="do not run: redo the --equivalents accounting on this report")
     args = parser.parse_args(argv)
+    if args.from_json:
+        if not args.equivalents:
+            raise SystemExit("--from-json needs --equivalents")
+        report = json.loads(Path(args.from_json).read_text())
+        _account(report, args.equivalents)
+        if args.json:
+            Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+        return 0
     mutmut = shutil.which("mutmut") or str(Path(sys.executable).parent / "mutmut")
     if not Path(mutmut).exists():
         raise SystemExit('mutmut is not installed: pip install -e ".[mutation]"')
@@ -110,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
           f"without tests; score {100 * score:.1f} %")
     for name in survivors:
         print(f"  survived: {name}")
+    if args.equivalents:
+        _account(report, args.equivalents)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
