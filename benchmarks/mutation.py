@@ -181,19 +181,26 @@ def main(argv: list[str] | None = None) -> int:
         # such as pathtrack.sim without its __init__, shadows the real one)
         config = ("\n[tool.mutmut]\n"
                   f"source_paths = {json.dumps(args.modules)}\n"
-                  'also_copy = ["src/pathtrack"]\n'
+                  'also_copy = ["src/pathtrack", "benchmarks"]\n'
                   f"pytest_add_cli_args_test_selection = {json.dumps(args.tests)}\n"
                   'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n'
                   f"timeout_multiplier = {args.timeout_multiplier}\n")
         with open(work / "pyproject.toml", "a") as stream:
             stream.write(config)
         start = time.perf_counter()
-        subprocess.run([mutmut, "run", "--max-children", str(args.max_children)], cwd=work,
-                       check=False)
+        done = subprocess.run([mutmut, "run", "--max-children", str(args.max_children)],
+                              cwd=work, check=False)
         elapsed = time.perf_counter() - start
         subprocess.run([mutmut, "export-cicd-stats"], cwd=work, check=True,
                        capture_output=True)
         stats = json.loads((work / "mutants" / "mutmut-cicd-stats.json").read_text())
+        tested = sum(stats.get(k, 0) for k in ("killed", "survived", "timeout", "no_tests",
+                                                "suspicious", "segfault"))
+        if stats["total"] and not tested:
+            raise SystemExit(
+                f"mutmut tested no mutant (exit status {done.returncode}): its clean run of "
+                f"{' '.join(args.tests)} failed, see the output above; run those tests "
+                "unmutated and fix them first")
         listing = subprocess.run([mutmut, "results"], cwd=work, check=True,
                                  capture_output=True, text=True).stdout
         survivors = sorted(line.split(":")[0].strip() for line in listing.splitlines()

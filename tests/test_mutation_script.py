@@ -6,7 +6,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("mutation_script",
                                                ROOT / "benchmarks" / "mutation.py")
 mutation = importlib.util.module_from_spec(_spec)
