@@ -66,7 +66,8 @@ def documented_equivalents(text: str) -> dict[tuple[str, str], set[int]]:
     ``module:function`` (the module's package may be in front: ``planning.topp``;
     several functions: ``a / b``; methods as ``Class.method``) and gives numbers in
     parentheses, ``(3, 5, 9-12)``, or per function, ``(a 3, 5; b 7)``. Entries that say
-    ``Kill:`` are real survivors, not equivalents. Functions are matched by their last
+    ``Kill:``, and the entries of a list that starts with a line "Not killed yet" (up to the
+    next heading), are real survivors, not equivalents. Functions are matched by their last
     name (``method`` of ``Class.method``).
     """
     start = text.find("### Equivalent survivors")
@@ -76,8 +77,14 @@ def documented_equivalents(text: str) -> dict[tuple[str, str], set[int]]:
     end = re.search(r"^## ", section, flags=re.M)
     section = section[: end.start()] if end else section
     items: list[str] = []
+    real = False  # inside a "Not killed yet" list, up to the next heading
     for line in section.splitlines():
-        if line.startswith("- "):
+        if line.startswith("#") or line.startswith("Not killed yet"):
+            real = line.startswith("Not killed yet")
+            items.append("")
+        elif real:
+            continue
+        elif line.startswith("- "):
             items.append(line[2:])
         elif items and line.startswith("  "):
             items[-1] += " " + line.strip()

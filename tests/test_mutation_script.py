@@ -28,6 +28,13 @@ DOC = """\
 - planning.profile:PathProfile.sample (2) — figures in parentheses are no numbers (0.5 s, 3 %).
 - frenet:_nearest_branch — no numbers at all: matches nothing.
 
+Not killed yet (real):
+- planning.topp:_check_end (30) — a real survivor without the word: not an equivalent.
+
+##### more equivalents
+
+- planning.topp:_check_end (31) — after the next heading: an equivalent again.
+
 ## Bad input
 
 - planning.topp:_solve (7) — after the section: not an equivalent.
@@ -38,7 +45,7 @@ def test_entries_of_the_section_give_module_function_and_numbers():
     found = mutation.documented_equivalents(DOC)
     assert found == {
         ("path_dynamics", "state"): {4},
-        ("topp", "_check_end"): {4, 8, 9, 10, 12},
+        ("topp", "_check_end"): {4, 8, 9, 10, 12, 31},
         ("constraints", "from_affine"): {3, 5},
         ("constraints", "velocity_rows"): {15},
         ("profile", "sample"): {2},
