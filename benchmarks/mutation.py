@@ -97,7 +97,11 @@ def documented_equivalents(text: str) -> dict[tuple[str, str], set[int]]:
             continue
         module = head.group(1)
         funcs = [f.strip().split(".")[-1] for f in head.group(2).split("/") if f.strip()]
-        for group in _NUMBERS.findall(item):
+        # numbers in code (`np.zeros(1)`) are no mutant numbers; in the form
+        # "function (numbers) — mutation — why" only the part before the first dash counts
+        text = re.sub(r"`[^`]*`", "", item)
+        first = text.split(" — ")[0]
+        for group in _NUMBERS.findall(first if _NUMBERS.search(first) else text):
             for part in group.split(";"):
                 names, part = funcs, part.strip()
                 prefixed = re.match(r"([A-Za-z_][\w.]*) (.*)", part)

@@ -20,11 +20,13 @@ DOC = """\
 ### Equivalent survivors
 
 - path_dynamics:PathDynamics.state (4) — a method, by its last name.
-- planning.topp:_check_end (4, 8-10) — `x` → `y` — a range, a list
-  continued (12) on the next line.
+- planning.topp:_check_end (4, 8-10,
+  12) — `x` → `y` — a range, a list continued on the next line.
 - planning.constraints:from_affine / velocity_rows: `dtype` dropped (from_affine 3, 5;
   velocity_rows 15) — per-function numbers.
 - planning._passes:_forward (38) — real. Kill: a coarse problem.
+- planning.topp:node_times (3) — `np.zeros(1)` → `None` — numbers in code and after the first
+  dash (as in node_times (5)) are no mutant numbers.
 - planning.profile:PathProfile.sample (2) — figures in parentheses are no numbers (0.5 s, 3 %).
 - frenet:_nearest_branch — no numbers at all: matches nothing.
 
@@ -49,6 +51,7 @@ def test_entries_of_the_section_give_module_function_and_numbers():
         ("constraints", "from_affine"): {3, 5},
         ("constraints", "velocity_rows"): {15},
         ("profile", "sample"): {2},
+        ("topp", "node_times"): {3},
     }
 
 
