@@ -28,11 +28,13 @@ Q_START = [-0.5, 1.2]
 N = 60
 
 
-def _copy(robot, *, velocity=None, friction=None):
-    """A copy of ``robot`` with other URDF velocity limits or viscous friction."""
+def _copy(robot, *, velocity=None, friction=None, upper=None):
+    """A copy of ``robot`` with other URDF velocity limits, upper position limits or friction."""
     model = pin.Model(robot.model)
     if velocity is not None:
         model.velocityLimit = np.asarray(velocity, dtype=float)
+    if upper is not None:
+        model.upperPositionLimit = np.asarray(upper, dtype=float)
     return RobotModel(model, name=robot.name, urdf_path=robot.urdf_path,
                       package_dirs=robot.package_dirs, locked_joints=robot.locked_joints,
                       tool_frame=robot.tool_frame,

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pathtrack import KinematicsError, PolarCircle, UncertaintySet
+from pathtrack import KinematicsError, UncertaintySet
 from pathtrack.dynamics import PathDynamics, compute_joint_path, solve_ik
 from pathtrack.exceptions import InfeasiblePathError, LimitsError, PathtrackWarning
 from pathtrack.paths import StraightLine
@@ -30,24 +30,7 @@ from pathtrack.planning.planner import (
     torque_coefficients,
 )
 from pathtrack.robot import RobotModel, load_robot
-
-CIRCLE = PolarCircle(center=[0.4, 0.0], radius=0.1)
-Q_START = [-0.5, 1.2]
-N = 60
-
-
-def _copy(robot, *, velocity=None, friction=None, upper=None):
-    """A copy of ``robot`` with other URDF velocity limits, upper position limits or friction."""
-    model = pin.Model(robot.model)
-    if velocity is not None:
-        model.velocityLimit = np.asarray(velocity, dtype=float)
-    if upper is not None:
-        model.upperPositionLimit = np.asarray(upper, dtype=float)
-    return RobotModel(model, name=robot.name, urdf_path=robot.urdf_path,
-                      package_dirs=robot.package_dirs, locked_joints=robot.locked_joints,
-                      tool_frame=robot.tool_frame,
-                      torque_limits=np.column_stack([robot.tau_min, robot.tau_max]),
-                      friction=friction)
+from tests.unit.planning.test_mutants_planner import CIRCLE, Q_START, N, _copy
 
 
 @pytest.fixture(scope="module")

@@ -11,13 +11,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pathtrack import PolarCircle
 from pathtrack.dynamics import PathDynamics, compute_joint_path
 from pathtrack.dynamics.joint_path import JointPath
 from pathtrack.exceptions import PathDomainError, ShapeError
 from pathtrack.planning import PathProfile, solve_topp
 from pathtrack.planning.parametric import ParametricTorqueRows
 from pathtrack.robot.model import RobotModel
+from tests.unit.planning.test_mutants_parametric import CIRCLE, N, _theta
 
 # ----------------------------------------------------------------- PathProfile
 
@@ -177,14 +177,6 @@ def test_sample_at_never_goes_back_before_the_segment_start():
 
 # --------------------------------------------------------- ParametricTorqueRows
 
-CIRCLE = PolarCircle(center=[0.4, 0.0], radius=0.1)
-N = 60
-
-
-def _theta(robot):
-    model = robot.model
-    return np.concatenate([model.inertias[j].toDynamicParameters()
-                           for j in range(1, model.njoints)])
 
 
 @pytest.fixture(scope="module")
