@@ -267,15 +267,19 @@ def _lp_node_range(A, B, L, U, xmax):
     return out[0], out[1]
 
 
-def _coarse(seed):
-    case = coarse_random_problem(seed)
-    if case is None:
-        return None
-    s, ineq, x_max, _, _ = case
-    return s, ineq, x_max, _Problem.build(s, ineq, x_max)
-
-
 SEEDS = range(20)
+
+
+def _coarse_cases():
+    """(seed, s, ineq, x_max, x_max or +inf per node, the built problem) of each coarse seed
+    that gives a problem."""
+    for seed in SEEDS:
+        case = coarse_random_problem(seed)
+        if case is None:
+            continue
+        s, ineq, x_max, _, _ = case
+        xm = np.full(s.size, INF) if x_max is None else x_max
+        yield seed, s, ineq, x_max, xm, _Problem.build(s, ineq, x_max)
 
 
 def test_node_ranges_by_hand():
@@ -533,12 +537,7 @@ def test_general_without_rows():
 def test_node_ranges_match_the_lp():
     """Per node, [x_mvc_lo, x_mvc] is the LP range of x; the first empty node is the error's."""
     checked = raised = 0
-    for seed in SEEDS:
-        case = _coarse(seed)
-        if case is None:
-            continue
-        s, ineq, x_max, prob = case
-        xm = np.full(s.size, INF) if x_max is None else x_max
+    for seed, s, ineq, _, xm, prob in _coarse_cases():
         ref = [_lp_node_range(ineq.coef_u[n], ineq.coef_x[n], ineq.lower[n], ineq.upper[n],
                               xm[n]) for n in range(s.size)]  # fmt: skip
         try:
@@ -564,16 +563,11 @@ def test_stage_ranges_and_tables_on_coarse_problems():
     """x_lo/x_hi of each stage are the LP's (x_{i+1} within node i+1's bounds), the first
     empty stage is the error's, and every table follows its row definition."""
     checked = raised = 0
-    for seed in SEEDS:
-        case = _coarse(seed)
-        if case is None:
-            continue
-        s, ineq, x_max, prob = case
+    for seed, s, ineq, x_max, xm, prob in _coarse_cases():
         try:
             x_lo_n, x_hi_n = _node_ranges(prob)
         except InfeasiblePathError:
             continue
-        xm = np.full(s.size, INF) if x_max is None else x_max
         ref = []
         for i in range(prob.N):
             top = xm[i + 1] if np.isfinite(xm[i + 1]) else min(x_hi_n[i + 1], 1e12)
