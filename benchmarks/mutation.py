@@ -12,15 +12,22 @@ docs/DEVELOPING.md. Not part of .ci/run (far too slow for it).
 
 The run happens in a copy of the repository (mutmut writes ``mutants/`` beside the
 sources), so the working tree is left alone. The report gives the counts, the score
-((killed + timed out) / total: a mutant without tests counts as a survivor, so pick a
-test selection that covers the modules) and every survivor.
+((killed + timed out + crashed) / total: a mutant without tests counts as a survivor, so
+pick a test selection that covers the modules; a mutant that crashes the test process,
+such as a None handed to a C solver, fails the suite as loudly as a failed assertion) and
+every survivor, and names the mutants mutmut calls suspicious (neither caught nor
+survived: run them again by hand).
 
 With ``--equivalents docs/DEVELOPING.md`` it also gives the score that issue 15 asks for:
 the survivors that an entry of that file's "Equivalent survivors" section names (module,
 function and mutant number, e.g. ``- planning.topp:_check_end (4, 8-10) — ...``) are left
 out of the count, and the rest are listed as undocumented. Mutant numbers are those of
 the run that was documented; they stay the same while the module's source does not
-change. ``--from-json`` redoes that accounting on the report of an earlier run.
+change. ``--from-json`` redoes that accounting on the report of an earlier run, or on
+the sum of several (one run per group of modules, on one source):
+
+    python benchmarks/mutation.py --from-json plan.json paths.json control.json rest.json \\
+        --equivalents docs/DEVELOPING.md
 """
 
 from __future__ import annotations
@@ -134,16 +141,52 @@ def split_documented(survivors: list[str], equivalents: dict[tuple[str, str], se
     return documented, undocumented
 
 
+COUNTS = ("total", "killed", "survived", "timeout", "segfault", "suspicious", "no_tests",
+          "skipped")
+
+
+def caught(report: dict) -> int:
+    """Mutants the tests caught: killed, timed out or crashed."""
+    return report["killed"] + report["timeout"] + report.get("segfault", 0)
+
+
+def combine(reports: list[dict]) -> dict:
+    """One report for several runs over disjoint modules (counts added, lists joined)."""
+    if len(reports) == 1:
+        return reports[0]
+    modules = [m for r in reports for m in r["modules"]]
+    if len(set(modules)) != len(modules):
+        raise SystemExit(f"--from-json: these reports mutate some modules twice ({modules}); "
+                         "give one report per group of modules")
+    total = {k: sum(r.get(k, 0) for r in reports) for k in COUNTS}
+    run = total["total"] - total["skipped"]
+    return {"modules": modules, "tests": sorted({t for r in reports for t in r["tests"]}),
+            "elapsed_s": round(sum(r["elapsed_s"] for r in reports), 1), **total,
+            "score": (total["killed"] + total["timeout"] + total["segfault"]) / run
+            if run else float("nan"),
+            "survivors": sorted(n for r in reports for n in r["survivors"]),
+            "suspects": sorted(n for r in reports for n in r.get("suspects", []))}
+
+
+def _summary(report: dict) -> str:
+    run = report["total"] - report["skipped"]
+    score = caught(report) / run if run else float("nan")
+    return (f"{report['total']} mutants in {report.get('elapsed_s', 0):.0f} s: {report['killed']} "
+            f"killed, {report['survived']} survived, {report['timeout']} timed out, "
+            f"{report.get('segfault', 0)} crashed, {report.get('suspicious', 0)} suspicious, "
+            f"{report['no_tests']} without tests; score {100 * score:.1f} %")
+
+
 def _account(report: dict, path: str) -> None:
     """Add the documented-equivalents score to a report and print it."""
     documented, undocumented = split_documented(
         report["survivors"], documented_equivalents(Path(path).read_text()))
     run = report["total"] - report["skipped"] - len(documented)
-    caught = report["killed"] + report["timeout"]
+    caught_ = caught(report)
     report.update(documented=documented, undocumented=undocumented,
-                  score_documented=caught / run if run else float("nan"))
+                  score_documented=caught_ / run if run else float("nan"))
     print(f"{len(documented)} survivors are documented equivalents ({path}); without them "
-          f"{caught} of {run} caught: score {100 * report['score_documented']:.1f} %; "
+          f"{caught_} of {run} caught: score {100 * report['score_documented']:.1f} %; "
           f"{len(undocumented)} undocumented survivors, {report['no_tests']} without tests")
     for name in undocumented:
         print(f"  undocumented: {name}")
@@ -167,13 +210,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--equivalents", default=None, metavar="MARKDOWN",
                         help="leave the survivors this file documents as equivalent out of "
                              "the score (docs/DEVELOPING.md)")
-    parser.add_argument("--from-json", default=None, metavar="REPORT",
-                        help="do not run: redo the --equivalents accounting on this report")
+    parser.add_argument("--from-json", nargs="+", default=None, metavar="REPORT",
+                        help="do not run: redo the --equivalents accounting on this report, "
+                             "or on the sum of several over disjoint modules")
     args = parser.parse_args(argv)
     if args.from_json:
         if not args.equivalents:
             raise SystemExit("--from-json needs --equivalents")
-        report = json.loads(Path(args.from_json).read_text())
+        report = combine([json.loads(Path(f).read_text()) for f in args.from_json])
+        print(_summary(report))
         _account(report, args.equivalents)
         if args.json:
             Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
@@ -216,22 +261,23 @@ def main(argv: list[str] | None = None) -> int:
                                  capture_output=True, text=True).stdout
         survivors = sorted(line.split(":")[0].strip() for line in listing.splitlines()
                            if line.strip().endswith(": survived"))
+        suspects = sorted(line.split(":")[0].strip() for line in listing.splitlines()
+                          if line.strip().endswith(": suspicious"))
         diffs = {name: subprocess.run([mutmut, "show", name], cwd=work, check=False,
                                       capture_output=True, text=True).stdout
                  for name in survivors} if args.show else {}
     # a mutant no selected test runs is a bug nothing would catch: it counts as a survivor;
     # one that makes the tests hang (a timeout) was caught
-    run = stats["total"] - stats["skipped"]
-    score = (stats["killed"] + stats["timeout"]) / run if run else float("nan")
     report = {"modules": args.modules, "tests": args.tests, "elapsed_s": round(elapsed, 1),
-              **{k: stats[k] for k in ("total", "killed", "survived", "timeout",
-                                       "suspicious", "no_tests", "skipped")},
-              "score": score, "survivors": survivors, **({"diffs": diffs} if diffs else {})}
-    print(f"{stats['total']} mutants in {elapsed:.0f} s: {stats['killed']} killed, "
-          f"{stats['survived']} survived, {stats['timeout']} timed out, {stats['no_tests']} "
-          f"without tests; score {100 * score:.1f} %")
+              **{k: stats.get(k, 0) for k in COUNTS}}
+    run = report["total"] - report["skipped"]
+    report.update(score=caught(report) / run if run else float("nan"), survivors=survivors,
+                  suspects=suspects, **({"diffs": diffs} if diffs else {}))
+    print(_summary(report))
     for name in survivors:
         print(f"  survived: {name}")
+    for name in suspects:
+        print(f"  suspicious (run it again by hand): {name}")
     if args.equivalents:
         _account(report, args.equivalents)
     if args.json:

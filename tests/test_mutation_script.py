@@ -90,3 +90,56 @@ def test_from_json_redoes_the_score_without_the_documented(tmp_path, capsys):
     assert result["undocumented"] == ["pathtrack.planning.topp.x__check_end__mutmut_5"]
     assert result["score_documented"] == 16 / 17  # 3 documented left out of 20
     assert "score 94.1 %" in capsys.readouterr().out
+
+
+def _report(modules, killed, survivors, **counts):
+    base = {"modules": modules, "tests": ["tests/unit"], "elapsed_s": 10.0, "skipped": 0,
+            "timeout": 0, "segfault": 0, "suspicious": 0, "no_tests": 0, "suspects": []}
+    total = killed + len(survivors) + sum(counts.values())
+    return {**base, **counts, "total": total, "killed": killed, "survived": len(survivors),
+            "survivors": survivors}
+
+
+def test_several_reports_add_up_and_crashes_count_as_caught(tmp_path, capsys):
+    """Two runs over disjoint modules: counts add, survivors join, and a mutant that
+    crashed the test process (a segfault) is caught like a killed one."""
+    first = _report(["src/pathtrack/planning"], 15,
+                    ["pathtrack.planning.topp.x__check_end__mutmut_4",
+                     "pathtrack.planning.topp.x__check_end__mutmut_5"], timeout=1)
+    second = _report(["src/pathtrack/control"], 6,
+                     ["pathtrack.control.gains.x_gain_matrix__mutmut_3"], segfault=1,
+                     suspicious=1)
+    second["suspects"] = ["pathtrack.control.gains.x_gain_matrix__mutmut_9"]
+    files = []
+    for k, r in enumerate((first, second)):
+        files.append(str(tmp_path / f"run{k}.json"))
+        Path(files[-1]).write_text(json.dumps(r))
+    (tmp_path / "DEV.md").write_text(DOC)
+    out = tmp_path / "out.json"
+    assert mutation.main(["--from-json", *files, "--equivalents", str(tmp_path / "DEV.md"),
+                          "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert (result["total"], result["killed"], result["survived"]) == (27, 21, 3)
+    assert result["modules"] == ["src/pathtrack/planning", "src/pathtrack/control"]
+    assert result["score"] == 23 / 27  # 21 killed + 1 timeout + 1 crash
+    assert result["suspects"] == ["pathtrack.control.gains.x_gain_matrix__mutmut_9"]
+    assert result["undocumented"] == ["pathtrack.control.gains.x_gain_matrix__mutmut_3",
+                                      "pathtrack.planning.topp.x__check_end__mutmut_5"]
+    assert result["score_documented"] == 23 / 26  # check_end 4 is documented
+    text = capsys.readouterr().out
+    assert "27 mutants in 20 s: 21 killed, 3 survived, 1 timed out, 1 crashed, " \
+           "1 suspicious, 0 without tests; score 85.2 %" in text
+
+
+def test_reports_that_mutate_a_module_twice_are_refused(tmp_path):
+    one = _report(["src/pathtrack/planning"], 3, [])
+    for k in range(2):
+        (tmp_path / f"r{k}.json").write_text(json.dumps(one))
+    (tmp_path / "DEV.md").write_text(DOC)
+    try:
+        mutation.main(["--from-json", str(tmp_path / "r0.json"), str(tmp_path / "r1.json"),
+                       "--equivalents", str(tmp_path / "DEV.md")])
+    except SystemExit as exc:
+        assert "mutate some modules twice" in str(exc)
+    else:
+        raise AssertionError("two reports over the same module were summed")
