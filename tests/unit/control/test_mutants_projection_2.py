@@ -76,9 +76,11 @@ def test_a_facet_of_exactly_the_relative_norm_is_dropped():
     np.testing.assert_allclose(hi, [1e-12], rtol=1e-15)
 
 
-def test_the_facet_tables_of_a_square_arm_are_index_arrays():
+def test_the_facet_tables_of_a_square_arm_are_index_arrays(monkeypatch):
     """nv == m: one generator left out per facet, and the minor table is [[]], still of
-    integer dtype (an empty list would make a float array)."""
+    integer dtype (an empty list would make a float array). Built afresh: an empty
+    cache, since another test may have filled it (then mutmut's run never built them)."""
+    monkeypatch.setattr(projection, "_FACETS", {})
     others, minors, signs = projection._facet_tables(3, 3)
     np.testing.assert_array_equal(others, [[0], [1], [2]])
     assert minors.shape == (1, 0) and minors.dtype.kind == "i"
