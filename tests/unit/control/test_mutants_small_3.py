@@ -26,14 +26,7 @@ from pathtrack.paths import HeadingCoordinates, StraightLine
 from pathtrack.robot.model import RobotModel
 from pathtrack.robot.spaces import OperationalSpace
 from tests._experiments import planned
-
-
-def _planar2_with_limits(lower, upper):
-    planar2 = load_robot("planar2")
-    model = pin.Model(planar2.model)
-    model.lowerPositionLimit = np.array(lower, dtype=float)
-    model.upperPositionLimit = np.array(upper, dtype=float)
-    return RobotModel(model, name="planar2", urdf_path=planar2.urdf_path, tool_frame="tool")
+from tests.unit.control.test_mutants_small_2 import _planar2_with_limits
 
 
 def _still(q):
