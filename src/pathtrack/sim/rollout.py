@@ -130,6 +130,11 @@ class Rollout:
             diagnostics[str(key)] = array
         object.__setattr__(self, "diagnostics", diagnostics)
         object.__setattr__(self, "finished", bool(self.finished))
+        if self.finished and K == 0:
+            raise ShapeError(
+                "a rollout with no samples cannot be finished: FINISHED is reported by its "
+                "last sample; give finished=False (or the samples)"
+            )
         object.__setattr__(self, "metadata", {str(k): str(v) for k, v in self.metadata.items()})
 
     # ---------------------------------------------------------------- access

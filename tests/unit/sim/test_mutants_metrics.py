@@ -175,4 +175,6 @@ def test_a_run_out_of_time_names_its_orientation_error():
                                 saturated=stopped.saturated[:0], status=stopped.status[:0],
                                 progress=stopped.progress[:0])
     assert end_reason(empty) == "time limit: no samples"
+    with pytest.raises(ShapeError, match="a rollout with no samples cannot be finished"):
+        dataclasses.replace(empty, finished=True)
 
