@@ -188,26 +188,34 @@ def test_time_scaling_flags_a_clip_of_a_hundredth_of_a_newton_metre():
     assert out.status is ControlStatus.SATURATED
 
 
+def _massless_link_time_scaling(torque_limits, k=150):
+    """planar2 with a massless second link and viscous friction 1.0 on it, and the
+    time-scaling baseline on the paper's plan with its reference held at node ``k``:
+    (robot, plan, controller, s_r, sd_r)."""
+    _, paper, plan = planned("paper", 300)
+    planar2 = load_robot("planar2")
+    model = pin.Model(planar2.model)
+    model.inertias[2] = pin.Inertia.Zero()
+    robot = RobotModel(model, name="planar2", urdf_path=planar2.urdf_path, tool_frame="tool",
+                       torque_limits=torque_limits, friction=[0.0, 1.0])
+    gains = TrackingGains(kp=400.0, kv=40.0, ks=15.0)
+    controller = TimeScalingController(PathDynamics(robot, paper.coords), plan.profile,
+                                       plan.joint_path, gains)
+    controller.reset(PlantState(t=0.0, q=plan.joint_path.q[0], v=np.zeros(2)))
+    s_r = float(plan.profile.s[k])
+    sd_r = float(plan.profile.sd(s_r))
+    controller._s_r, controller._sd_r = s_r, sd_r
+    return robot, plan, controller, s_r, sd_r
+
+
 def test_a_joint_whose_torque_does_not_depend_on_sdd_leaves_sdd_to_the_others():
     """planar2 with a massless second link: ``M``'s second row is 0, so ``alpha_2 = 0``
     exactly, and its torque is its friction ``1.0 * v_2 = -0.05``, beyond its limit 0.02
     whatever sdd. Joint 1's box (+-0.5) alone sets sdd: eq (23) asks sdd_c = -31.5 (measured),
     below joint 1's interval, so sdd is that interval's lower end (7.68, measured) and joint
     1's torque is on its limit. (Dividing by ``alpha_2 = 0`` would empty the interval.)"""
-    _, paper, plan = planned("paper", 300)
-    planar2 = load_robot("planar2")
-    model = pin.Model(planar2.model)
-    model.inertias[2] = pin.Inertia.Zero()
-    robot = RobotModel(model, name="planar2", urdf_path=planar2.urdf_path, tool_frame="tool",
-                       torque_limits=[0.5, 0.02], friction=[0.0, 1.0])
-    gains = TrackingGains(kp=400.0, kv=40.0, ks=15.0)
-    controller = TimeScalingController(PathDynamics(robot, paper.coords), plan.profile,
-                                       plan.joint_path, gains)
-    controller.reset(PlantState(t=0.0, q=plan.joint_path.q[0], v=np.zeros(2)))
+    robot, plan, controller, s_r, sd_r = _massless_link_time_scaling([0.5, 0.02])
     k = 150
-    s_r = float(plan.profile.s[k])
-    sd_r = float(plan.profile.sd(s_r))
-    controller._s_r, controller._sd_r = s_r, sd_r
     q = plan.joint_path.q[k] + np.array([1e-3, -2e-3])
     v = plan.joint_path.dq[k] * sd_r + np.array([0.03, -0.05])
     q_d, dq_d, ddq_d = plan.joint_path.evaluate(s_r, robot)

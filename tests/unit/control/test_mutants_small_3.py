@@ -23,10 +23,12 @@ from pathtrack.control.time_scaling import TimeScalingController
 from pathtrack.dynamics import PathDynamics
 from pathtrack.dynamics.joint_path import JointPath, solve_ik
 from pathtrack.paths import HeadingCoordinates, StraightLine
-from pathtrack.robot.model import RobotModel
 from pathtrack.robot.spaces import OperationalSpace
 from tests._experiments import planned
-from tests.unit.control.test_mutants_small_2 import _planar2_with_limits
+from tests.unit.control.test_mutants_small_2 import (
+    _massless_link_time_scaling,
+    _planar2_with_limits,
+)
 
 
 def _still(q):
@@ -151,29 +153,8 @@ def test_time_scaling_does_not_flag_a_clip_of_exactly_1e_12():
     """planar2 with a massless second link: ``alpha_2 = 0`` and ``beta_2`` is its friction
     ``1.0 * v_2 = 2e-12`` exactly, so its torque 2e-12 is clipped to its limit 1e-12 by
     exactly 1e-12 N m, which is not more than the 1e-12 tolerance: the status is OK."""
-    _, paper, plan = planned("paper", 300)
-    planar2 = load_robot("planar2")
-    model = pin.Model(planar2.model)
-    model.inertias[2] = pin.Inertia.Zero()
-    robot = RobotModel(
-        model,
-        name="planar2",
-        urdf_path=planar2.urdf_path,
-        tool_frame="tool",
-        torque_limits=[1e3, 1e-12],
-        friction=[0.0, 1.0],
-    )
-    controller = TimeScalingController(
-        PathDynamics(robot, paper.coords),
-        plan.profile,
-        plan.joint_path,
-        TrackingGains(kp=400.0, kv=40.0, ks=15.0),
-    )
-    controller.reset(PlantState(t=0.0, q=plan.joint_path.q[0], v=np.zeros(2)))
+    robot, plan, controller, s_r, sd_r = _massless_link_time_scaling([1e3, 1e-12])
     k = 150
-    s_r = float(plan.profile.s[k])
-    sd_r = float(plan.profile.sd(s_r))
-    controller._s_r, controller._sd_r = s_r, sd_r
     q = plan.joint_path.q[k] + np.array([1e-3, -2e-3])
     v = np.array([plan.joint_path.dq[k][0] * sd_r, 2e-12])
     assert robot.bias(q, v)[1] == 2e-12 and robot.mass_matrix(q)[1].tolist() == [0.0, 0.0]
