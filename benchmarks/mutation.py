@@ -162,8 +162,7 @@ def combine(reports: list[dict]) -> dict:
     run = total["total"] - total["skipped"]
     return {"modules": modules, "tests": sorted({t for r in reports for t in r["tests"]}),
             "elapsed_s": round(sum(r["elapsed_s"] for r in reports), 1), **total,
-            "score": (total["killed"] + total["timeout"] + total["segfault"]) / run
-            if run else float("nan"),
+            "score": caught(total) / run if run else float("nan"),
             "survivors": sorted(n for r in reports for n in r["survivors"]),
             "suspects": sorted(n for r in reports for n in r.get("suspects", []))}
 
@@ -182,11 +181,11 @@ def _account(report: dict, path: str) -> None:
     documented, undocumented = split_documented(
         report["survivors"], documented_equivalents(Path(path).read_text()))
     run = report["total"] - report["skipped"] - len(documented)
-    caught_ = caught(report)
+    found = caught(report)
     report.update(documented=documented, undocumented=undocumented,
-                  score_documented=caught_ / run if run else float("nan"))
+                  score_documented=found / run if run else float("nan"))
     print(f"{len(documented)} survivors are documented equivalents ({path}); without them "
-          f"{caught_} of {run} caught: score {100 * report['score_documented']:.1f} %; "
+          f"{found} of {run} caught: score {100 * report['score_documented']:.1f} %; "
           f"{len(undocumented)} undocumented survivors, {report['no_tests']} without tests")
     for name in undocumented:
         print(f"  undocumented: {name}")
